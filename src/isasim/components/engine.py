@@ -1,0 +1,218 @@
+"""Compression-ignition engine: torque table, fuel-injection controller, crank dynamics.
+
+Model (paper, section "Engine module", Fig. 7)
+------------------------------------------------
+* Brake torque comes from a table in engine speed and fuel mass injected per
+  cylinder per cycle, ``T_b = T(omega, m_f)`` [N·m] (the paper's look-up table).
+  Here the table is derived from a public fuel map (ADVISOR FC_CI119, scaled in
+  torque to the paper's ratings) through an indicated-efficiency (Willans) model::
+
+      T_b(omega, m_f) = eta_i(omega, m_f) * m_f * n_cyl * LHV / (4 pi)  -  T_fr(omega)
+
+  where ``eta_i`` is the indicated efficiency found at each map point from
+  ``eta_i = (T_b + T_fr) * omega / (mdot_f * LHV)`` and held constant below the
+  lowest map load (a straight Willans line down to zero fuel), and ``T_fr`` is the
+  friction (motoring) torque.  With no fuel the engine absorbs ``T_fr``.
+* Fuel flow [kg/s] of a 4-stroke engine: ``mdot_f = m_f * n_cyl * omega / (4 pi)``.
+* Fuel-injection controller: the demand fraction ``d`` in [0, 1] (from the power
+  management / driver) gives ``m_f = d * m_f,max(omega)`` where ``m_f,max`` is the
+  full-load fuelling; then
+    - rated-speed governor: the fuel limit falls linearly from full at the rated
+      speed to zero at the high-idle speed;
+    - boost (turbo-lag) limit: ``m_f <= m_f,max * (f_na + (1 - f_na) * b)`` with the
+      normalised boost ``b`` obeying ``tau_b db/dt = m_f / m_f,max - b``;
+    - idle governor: a PI governor on ``omega_idle - omega`` sets a fuel floor;
+    - fuel cut-off on overrun: with zero demand above the cut-off speed, no fuel.
+* Crankshaft dynamics (paper eq. 7): ``I_e domega/dt = T_b + T_ISA - T_load``, with
+  ``T_load`` the converter pump torque, lock-up clutch torque and accessory torque
+  (integrated by the simulation loop, which owns the state).
+
+Sign conventions: speeds >= 0; brake torque positive when the engine drives the
+crankshaft; fuel quantities >= 0.  Units: SI throughout (rad/s, N·m, kg, J).
+"""
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import jit
+from ..interp import interp1, interp2
+
+FOUR_PI = 4.0 * np.pi
+
+
+class EngineParams(NamedTuple):
+    n_cyl: float                 # number of cylinders [-]
+    displacement_m3: float       # swept volume [m^3]
+    inertia_kgm2: float          # crank + flywheel + converter impeller [kg·m^2]
+    lhv_J_kg: float              # fuel lower heating value [J/kg]
+    idle_speed_rad_s: float
+    rated_speed_rad_s: float     # full fuel up to here
+    high_idle_speed_rad_s: float  # rated-speed governor reaches zero fuel here
+    cutoff_speed_rad_s: float    # overrun fuel cut-off above this speed at zero demand
+    idle_kp: float               # idle governor gain [kg/(rad/s)] per cylinder-cycle
+    idle_ki: float               # idle governor integral gain [kg/rad]
+    boost_tau_s: float           # turbo-lag time constant [s]
+    boost_na_fraction: float     # fuel fraction available with no boost [-]
+    speed_axis_rad_s: np.ndarray  # table axis [rad/s]
+    fuel_axis_kg: np.ndarray     # fuel per cylinder per cycle axis [kg]
+    torque_table_Nm: np.ndarray  # T_b[speed, fuel]
+    max_fuel_kg: np.ndarray      # full-load fuel per cylinder per cycle vs speed [kg]
+    friction_Nm: np.ndarray      # friction torque vs speed (positive drag) [N·m]
+    full_load_Nm: np.ndarray     # full-load brake torque vs speed [N·m]
+
+
+# ----------------------------------------------------------------------------------
+# Construction of the tables (plain numpy, runs once per vehicle)
+# ----------------------------------------------------------------------------------
+def indicated_efficiency_map(map_speed, map_torque, map_fuel, friction_speed, friction_torque,
+                             n_cyl, lhv):
+    """Indicated efficiency and fuel per cycle at each point of a brake fuel map.
+
+    Parameters are 1-D long-format arrays (speed [rad/s], brake torque [N·m], fuel
+    [kg/s]).  Returns ``speeds`` (unique, increasing) and, per speed, arrays of fuel
+    per cylinder per cycle [kg] and indicated efficiency [-], sorted by fuel.
+    """
+    speeds = np.unique(map_speed)
+    curves = []
+    for w in speeds:
+        sel = map_speed == w
+        tq = map_torque[sel]
+        fuel = map_fuel[sel]
+        order = np.argsort(fuel)
+        tq, fuel = tq[order], fuel[order]
+        t_fr = np.interp(w, friction_speed, friction_torque)
+        eta_i = (tq + t_fr) * w / (fuel * lhv)
+        m_f = fuel * FOUR_PI / (n_cyl * w)
+        curves.append((m_f, eta_i))
+    return speeds, curves
+
+
+def build_engine_tables(map_speed, map_torque, map_fuel, friction_speed, friction_torque,
+                        full_speed, full_torque, n_cyl, lhv, speed_axis, n_fuel=72):
+    """Torque table T_b(omega, m_f), full-load fuel and friction on ``speed_axis``.
+
+    The indicated efficiency at a table speed is interpolated linearly between the
+    two nearest map speeds (held at the end speeds outside the map), as a function
+    of fuel per cycle, and held constant outside the map's fuel range.
+    """
+    speeds, curves = indicated_efficiency_map(map_speed, map_torque, map_fuel,
+                                              friction_speed, friction_torque, n_cyl, lhv)
+    friction = np.interp(speed_axis, friction_speed, friction_torque)
+    full_load = np.interp(speed_axis, full_speed, full_torque)
+
+    def eta_at(w, m_f):
+        j = np.searchsorted(speeds, w)
+        if j <= 0:
+            return np.interp(m_f, *curves[0])
+        if j >= len(speeds):
+            return np.interp(m_f, *curves[-1])
+        a = (w - speeds[j - 1]) / (speeds[j] - speeds[j - 1])
+        return (1 - a) * np.interp(m_f, *curves[j - 1]) + a * np.interp(m_f, *curves[j])
+
+    # fuel axis: up to 10 % above the largest full-load fuelling anywhere
+    w_ref = np.maximum(speed_axis, speeds[0])
+    eta_guess = 0.3
+    mf_top = np.max((full_load + friction) * FOUR_PI / (n_cyl * lhv * eta_guess))
+    fuel_axis = np.linspace(0.0, mf_top, n_fuel)
+    table = np.empty((speed_axis.size, n_fuel))
+    for i, w in enumerate(speed_axis):
+        eta = eta_at(max(w, speeds[0]) if w < speeds[0] else w, fuel_axis)
+        table[i] = eta * fuel_axis * n_cyl * lhv / FOUR_PI - friction[i]
+    if not np.all(np.diff(table, axis=1) > 0):
+        raise ValueError("engine fuel map gives a brake torque that does not rise with fuel")
+    max_fuel = np.array([np.interp(full_load[i], table[i], fuel_axis) for i in range(speed_axis.size)])
+    del w_ref
+    return fuel_axis, table, max_fuel, friction, full_load
+
+
+# ----------------------------------------------------------------------------------
+# Equations used by the loop (compiled)
+# ----------------------------------------------------------------------------------
+@jit
+def brake_torque(p, speed, m_f):
+    """Brake torque [N·m] at ``speed`` [rad/s] with ``m_f`` [kg/cyl/cycle] (the paper's table)."""
+    return interp2(speed, m_f, p.speed_axis_rad_s, p.fuel_axis_kg, p.torque_table_Nm)
+
+
+@jit
+def fuel_flow(p, speed, m_f):
+    """Fuel mass flow [kg/s] of a four-stroke engine: m_f * n_cyl * omega / (4 pi)."""
+    if speed <= 0.0:
+        return 0.0
+    return m_f * p.n_cyl * speed / FOUR_PI
+
+
+@jit
+def full_load_fuel(p, speed):
+    """Full-load fuel per cylinder per cycle [kg] at ``speed`` after the rated-speed governor."""
+    m_max = interp1(speed, p.speed_axis_rad_s, p.max_fuel_kg)
+    if speed > p.rated_speed_rad_s:
+        g = (p.high_idle_speed_rad_s - speed) / (p.high_idle_speed_rad_s - p.rated_speed_rad_s)
+        g = min(1.0, max(0.0, g))
+        m_max *= g
+    return m_max
+
+
+@jit
+def fuel_command(p, demand, speed, boost, idle_integral):
+    """Fuel-injection controller: fuel per cylinder per cycle [kg] for a demand fraction.
+
+    Returns ``(m_f, m_f_unlimited_full_load)``.  ``boost`` in [0, 1] is the
+    normalised boost state; ``idle_integral`` [rad] the idle governor's integral of
+    the speed error.
+    """
+    m_full = full_load_fuel(p, speed)
+    m_f = demand * m_full
+    # idle governor (PI on the speed error); also the floor at low demand
+    err = p.idle_speed_rad_s - speed
+    m_gov = p.idle_kp * err + p.idle_ki * idle_integral
+    if demand <= 0.0 and speed > p.cutoff_speed_rad_s:
+        m_gov = 0.0                       # overrun fuel cut-off
+    if m_gov > m_f:
+        m_f = m_gov
+    # boost (turbo-lag) limit
+    m_boost = m_full * (p.boost_na_fraction + (1.0 - p.boost_na_fraction) * boost)
+    if m_f > m_boost:
+        m_f = m_boost
+    if m_f < 0.0:
+        m_f = 0.0
+    return m_f, m_full
+
+
+@jit
+def boost_rate(p, m_f, m_full, boost):
+    """d(boost)/dt [1/s]: first-order lag of the normalised boost towards the load fraction."""
+    target = m_f / m_full if m_full > 0.0 else 0.0
+    return (target - boost) / p.boost_tau_s
+
+
+@jit
+def friction_torque(p, speed):
+    """Friction (motoring) torque [N·m], positive drag."""
+    return interp1(speed, p.speed_axis_rad_s, p.friction_Nm)
+
+
+# ----------------------------------------------------------------------------------
+# Steady-state helpers (plain numpy; for BSFC maps, tests and power management)
+# ----------------------------------------------------------------------------------
+def fuel_for_torque(p, speed, torque):
+    """Fuel per cylinder per cycle [kg] that gives brake ``torque`` at ``speed`` (table inverse).
+
+    The table is bilinear, hence linear in fuel at a fixed speed within each cell,
+    so the inverse is exact.  Returns NaN outside [motoring, table maximum].
+    """
+    ax = p.speed_axis_rad_s
+    i = int(np.clip(np.searchsorted(ax, speed) - 1, 0, ax.size - 2))
+    a = float(np.clip((speed - ax[i]) / (ax[i + 1] - ax[i]), 0.0, 1.0))
+    row = (1 - a) * p.torque_table_Nm[i] + a * p.torque_table_Nm[i + 1]
+    if torque < row[0] or torque > row[-1]:
+        return np.nan
+    return float(np.interp(torque, row, p.fuel_axis_kg))
+
+
+def bsfc_g_kWh(p, speed, torque):
+    """Brake specific fuel consumption [g/kWh] at a steady point (NaN where power <= 0)."""
+    if torque <= 0.0 or speed <= 0.0:
+        return np.nan
+    m_f = fuel_for_torque(p, speed, torque)
+    return fuel_flow(p, speed, m_f) * 1e3 / (speed * torque / 3.6e6)

@@ -1,0 +1,70 @@
+"""Three-element hydrodynamic torque converter with lock-up clutch.
+
+Model
+-----
+Impeller (pump) on the engine/ISA shaft at ``omega_p``, turbine on the transmission
+input at ``omega_t``; speed ratio ``SR = omega_t / omega_p``.  The fluid torques are
+the standard steady-flow (Kotwicki-type capacity-factor) relations::
+
+    T_p = C(SR) * omega_p**2 / s_K**2          pump torque absorbed from the engine
+    T_t = TR(SR) * T_p                         turbine torque delivered to the gearbox
+
+where ``C = 1 / K**2`` is the inverse square of the capacity factor
+``K = omega_p / sqrt(|T_p|)`` [(rad/s)/sqrt(N·m)] and ``s_K`` scales the
+converter's capacity (a larger ``s_K`` = a looser converter, higher stall speed).
+* Drive (SR < 1): ``C > 0``; torque multiplication ``TR > 1`` at low SR (the stator
+  reacts on its one-way clutch), ``TR = 1`` in the coupling range.
+* SR = 1: ``C = 0``: a fluid coupling at equal speeds transmits no torque.
+* Coast / overrun (SR > 1, the turbine drives): ``C < 0`` so both torques are
+  negative (power flows from the wheels to the engine); ``TR`` slightly above 1.
+The converter's loss ``T_p * omega_p - T_t * omega_t >= 0`` in every region.
+
+Stall (turbine held, ``SR = 0``): the engine runs where its torque equals
+``T_p = C(0) * omega_p**2 / s_K**2``, i.e. ``omega_stall = s_K * K(0) * sqrt(T_engine)``.
+
+Lock-up clutch: a friction clutch in parallel with the fluid path.  While slipping
+it carries ``T_c = T_cap * sign(omega_p - omega_t)`` with the capacity ramped from
+zero to ``T_lock`` over the engagement time; once the slip closes the two shafts are
+locked and the clutch carries whatever torque keeps them together, up to its
+capacity.  Lock and slip transitions are handled by the simulation loop.
+
+Sign conventions: torques positive in the drive direction (engine to wheels).
+"""
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import jit
+from ..interp import interp1
+
+MIN_PUMP_SPEED_RAD_S = 1.0  # below this the pump is taken as stopped (no fluid torque)
+
+
+class TorqueConverterParams(NamedTuple):
+    speed_ratio: np.ndarray          # SR axis [-]
+    torque_ratio: np.ndarray         # TR(SR) [-]
+    capacity_Nm_s2: np.ndarray       # C(SR) = 1/K^2 [N·m/(rad/s)^2], signed
+    capacity_scale: float            # s_K [-]
+    turbine_inertia_kgm2: float      # turbine + transmission input [kg·m^2]
+    lockup_torque_Nm: float          # full lock-up clutch capacity [N·m]
+    lockup_engage_s: float           # capacity ramp time [s]
+
+
+@jit
+def fluid_torques(p, pump_speed, turbine_speed):
+    """Pump and turbine torques ``(T_p, T_t)`` [N·m] at the given shaft speeds [rad/s]."""
+    if pump_speed < MIN_PUMP_SPEED_RAD_S:
+        return 0.0, 0.0
+    sr = turbine_speed / pump_speed
+    if sr < 0.0:
+        sr = 0.0
+    c = interp1(sr, p.speed_ratio, p.capacity_Nm_s2) / (p.capacity_scale * p.capacity_scale)
+    tp = c * pump_speed * pump_speed
+    tt = interp1(sr, p.speed_ratio, p.torque_ratio) * tp
+    return tp, tt
+
+
+def stall_speed(p, engine_torque_Nm):
+    """Pump speed [rad/s] at stall (turbine held) for a given engine torque [N·m]."""
+    c0 = float(p.capacity_Nm_s2[0]) / p.capacity_scale**2
+    return float(np.sqrt(engine_torque_Nm / c0))

@@ -1,0 +1,77 @@
+"""Four-speed automatic gearbox (GM 4L80-E): ratios, gear losses, shift and lock-up logic.
+
+Model
+-----
+* Ratio ``i_g`` (input speed / output speed) per gear; output torque
+  ``T_out = i_g * eta_g**s * T_in`` with ``s = +1`` when power flows forward
+  (``T_in >= 0``) and ``s = -1`` when the wheels drive (coast), so the mesh loss
+  ``T_in * omega_in - T_out * omega_out`` is never negative.
+* Shift schedule on vehicle speed and accelerator fraction ``d``: upshift from
+  gear n when ``v > v_up,n(d)``, downshift to gear n when ``v < v_down,n(d)``; each
+  line is linear in ``d`` between its light-throttle and full-throttle speeds.
+  Hysteresis: every downshift line lies below the upshift line it undoes (checked
+  on load), and a gear is held at least ``min_time_in_gear_s``.  This cannot hunt:
+  after an upshift at ``v_up``, a downshift needs the speed to fall below ``v_down <
+  v_up`` at the same throttle, and not before the hold time.
+* Shift: the off-going clutch releases and the on-coming one engages
+  instantaneously (inelastic: the turbine-side inertia is brought to the new
+  synchronous speed; the kinetic energy lost is booked as shift loss).
+* Lock-up: commanded in gears >= ``lockup_min_gear`` above a turbine speed, after a
+  delay following a shift, and released while the driver brakes (the 4L80-E
+  releases its converter clutch on the brake switch).
+
+Units: speeds m/s (vehicle) and rad/s (shafts); torques N·m.
+"""
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import jit
+
+
+class TransmissionParams(NamedTuple):
+    ratios: np.ndarray               # gear ratio per gear (index 0 = 1st) [-]
+    efficiency: np.ndarray           # mesh efficiency per gear [-]
+    upshift_light_m_s: np.ndarray    # v_up,n at d = 0, n = 1..N-1
+    upshift_full_m_s: np.ndarray     # v_up,n at d = 1
+    downshift_light_m_s: np.ndarray  # v_down to gear n, n = 1..N-1 (from gear n+1)
+    downshift_full_m_s: np.ndarray
+    min_time_in_gear_s: float
+    lockup_min_gear: float           # 1-based
+    lockup_min_turbine_rad_s: float
+    lockup_delay_s: float            # after a shift
+
+
+@jit
+def shift_decision(p, gear, speed_m_s, accel, time_in_gear):
+    """Next gear (0-based) from the schedule; ``gear`` is the present 0-based gear."""
+    if time_in_gear < p.min_time_in_gear_s:
+        return gear
+    n = p.ratios.shape[0]
+    if gear < n - 1:
+        v_up = p.upshift_light_m_s[gear] + accel * (p.upshift_full_m_s[gear] - p.upshift_light_m_s[gear])
+        if speed_m_s > v_up:
+            return gear + 1
+    if gear > 0:
+        k = gear - 1
+        v_dn = p.downshift_light_m_s[k] + accel * (p.downshift_full_m_s[k] - p.downshift_light_m_s[k])
+        if speed_m_s < v_dn:
+            return gear - 1
+    return gear
+
+
+@jit
+def lockup_command(p, gear, turbine_speed, braking, time_in_gear):
+    """True when the converter clutch should be applied."""
+    return (gear + 1 >= p.lockup_min_gear and turbine_speed > p.lockup_min_turbine_rad_s
+            and not braking and time_in_gear > p.lockup_delay_s)
+
+
+def check_hysteresis(p):
+    """Raise ValueError unless every downshift line lies below its upshift line."""
+    for n in range(len(p.ratios) - 1):
+        for d in np.linspace(0.0, 1.0, 11):
+            up = p.upshift_light_m_s[n] + d * (p.upshift_full_m_s[n] - p.upshift_light_m_s[n])
+            dn = p.downshift_light_m_s[n] + d * (p.downshift_full_m_s[n] - p.downshift_light_m_s[n])
+            if not dn < up:
+                raise ValueError(f"downshift to gear {n + 1} is not below the upshift from it at throttle {d:.1f}")

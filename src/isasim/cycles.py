@@ -1,0 +1,300 @@
+"""Drive schedules: vehicle speed (and optionally road grade) versus time.
+
+A drive schedule (a *cycle*) is the speed trace the simulated driver tries to
+follow.  It is held as a :class:`Cycle`: sample times ``time_s`` [s], target
+speeds ``speed_m_s`` [m/s] and road grades ``grade_rad`` [rad, positive
+uphill], all 1-D float64 arrays of the same length, read-only.  Between samples
+the speed is linear in time.
+
+Packaged schedules (see :data:`PACKAGED_CYCLES` and :func:`list_cycles`) are
+loaded by name, case-insensitively, e.g. ``load_cycle("UDDS")``.
+
+User schedules are CSV files (UTF-8) loaded by path::
+
+    # Lines that are blank or start with '#' are ignored; the first '#' line,
+    # if any, becomes the cycle description.
+    time_s,speed_mph,grade_pct
+    0,0,0
+    1,2.5,0.5
+    2,5.1,1.0
+
+Columns (names are matched after stripping spaces, case-insensitively):
+
+* ``time_s`` -- time [s], required;
+* exactly one speed column: ``speed_mph`` [mph], ``speed_m_s`` [m/s] or
+  ``speed_km_h`` [km/h];
+* ``grade_pct`` -- optional road grade in percent (rise/run x 100), converted
+  to an angle with ``atan(grade_pct / 100)``; 0 when the column is absent.
+
+Other columns are ignored.  Validation rules; each violation raises
+:class:`~isasim.errors.InputError` whose message starts with the file path,
+then the line number (1-based, counting comment lines) and/or column name:
+
+* the file exists, is UTF-8 text and has a header row and at least 2 data rows;
+* every data row has as many cells as the header;
+* the cells used (time, speed, grade) are finite numbers (no NaN or inf);
+* time is strictly increasing; it need not start at 0 nor be evenly spaced;
+* 0 <= speed <= 100 m/s (about 224 mph, 360 km/h);
+* |grade_pct| <= 60.
+"""
+from __future__ import annotations
+
+import csv
+import functools
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .units import KMH_TO_M_S, M_PER_MILE, MPH_TO_M_S
+
+#: Accepted speed columns and their factor to m/s.
+SPEED_COLUMNS = {"speed_mph": MPH_TO_M_S, "speed_m_s": 1.0, "speed_km_h": KMH_TO_M_S}
+MAX_SPEED_M_S = 100.0
+MAX_GRADE_PCT = 60.0
+
+#: Packaged schedule name -> one-line description.
+PACKAGED_CYCLES = {
+    "udds": "EPA Urban Dynamometer Driving Schedule (FTP-72/LA-4), 1369 s, 7.45 mi",
+    "hwfet": "EPA Highway Fuel Economy Test, 765 s, 10.26 mi",
+    "us06": "EPA US06 aggressive supplemental FTP, 600 s tabulated, 8.01 mi",
+    "nycc": "EPA New York City Cycle, 598 s, 1.18 mi",
+    "nedc": "New European Driving Cycle (4 x ECE-15 + EUDC), 1180 s, 10.93 km",
+    "wltc3b": "WLTC class 3b (UNECE GTR 15), 1800 s, 23.266 km",
+    "paper-combined": ("UDDS t=0..1090 s then HWFET t=1..310 s at t=1091..1400 s, "
+                       "1400 s, 10.10 mi; keeps the 8.8 mph -> 0 step at the join"),
+}
+
+_DATA = "data/cycles"
+_JOIN_S = 1090.0          # paper-combined: last UDDS sample kept
+_HWFET_END_S = 310.0      # paper-combined: last HWFET sample kept
+
+
+@dataclass(frozen=True, eq=False)
+class Cycle:
+    """A drive schedule.
+
+    Parameters
+    ----------
+    name : str
+        Short name, e.g. ``"udds"`` or the file stem of a user schedule.
+    time_s : array_like, shape (n,)
+        Sample times [s], strictly increasing, n >= 2.
+    speed_m_s : array_like, shape (n,)
+        Target vehicle speed [m/s] at each sample.
+    grade_rad : array_like, shape (n,), optional
+        Road grade angle [rad], positive uphill; zeros when omitted.
+    description : str, optional
+        One-line description.
+
+    Notes
+    -----
+    The arrays are stored as read-only float64 copies.  Equality and hashing
+    are by identity (``eq=False``), since arrays do not compare to a bool.
+    """
+
+    name: str
+    time_s: np.ndarray
+    speed_m_s: np.ndarray
+    grade_rad: np.ndarray | None = None
+    description: str = ""
+
+    def __post_init__(self):
+        time = np.array(self.time_s, dtype=np.float64)
+        n = time.shape[0] if time.ndim == 1 else 0
+        grade = np.zeros(n) if self.grade_rad is None else self.grade_rad
+        for field, value in (("time_s", time), ("speed_m_s", self.speed_m_s),
+                             ("grade_rad", grade)):
+            arr = np.array(value, dtype=np.float64)
+            if arr.ndim != 1 or arr.shape[0] != n or n < 2:
+                raise InputError(f"cycle {self.name!r}: {field} must be a 1-D array of "
+                                 f"the same length as time_s (>= 2), found shape {arr.shape}")
+            arr.setflags(write=False)
+            object.__setattr__(self, field, arr)
+
+    @property
+    def duration_s(self) -> float:
+        """Time from first to last sample [s]."""
+        return float(self.time_s[-1] - self.time_s[0])
+
+    @property
+    def distance_m(self) -> float:
+        """Distance driven, trapezoidal integral of speed over time [m]."""
+        v, t = self.speed_m_s, self.time_s
+        return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)))
+
+    @property
+    def distance_mi(self) -> float:
+        """Distance driven [mi]."""
+        return self.distance_m / M_PER_MILE
+
+    def speed_at(self, t):
+        """Target speed [m/s] at time(s) `t` [s], linear between samples.
+
+        Outside the schedule the first/last speed is held.
+        """
+        v = np.interp(t, self.time_s, self.speed_m_s)
+        return float(v) if np.ndim(v) == 0 else v
+
+    def __repr__(self) -> str:
+        return (f"Cycle(name={self.name!r}, n={len(self.time_s)}, "
+                f"duration_s={self.duration_s:g}, distance_mi={self.distance_mi:.3f})")
+
+
+def list_cycles() -> list[tuple[str, str, float, float]]:
+    """Packaged schedules as ``(name, description, duration_s, distance_mi)``."""
+    out = []
+    for name, desc in PACKAGED_CYCLES.items():
+        c = _packaged(name)
+        out.append((name, desc, c.duration_s, c.distance_mi))
+    return out
+
+
+def load_cycle(name_or_path) -> Cycle:
+    """Load a packaged schedule by name or a user schedule CSV by path.
+
+    Parameters
+    ----------
+    name_or_path : str, pathlib.Path or Cycle
+        A name from :data:`PACKAGED_CYCLES` (case-insensitive), a path to a
+        CSV file in the format described in the module docstring, or a
+        :class:`Cycle`, which is returned unchanged.
+
+    Returns
+    -------
+    Cycle
+
+    Raises
+    ------
+    InputError
+        Unknown name that is not an existing file, or any problem in the file.
+    """
+    if isinstance(name_or_path, Cycle):
+        return name_or_path
+    if isinstance(name_or_path, str):
+        key = name_or_path.strip().lower()
+        if key in PACKAGED_CYCLES:
+            return _packaged(key)
+        path = Path(name_or_path)
+    elif isinstance(name_or_path, Path):
+        path = name_or_path
+    else:
+        raise InputError(f"expected a packaged cycle name, a CSV path or a Cycle, "
+                         f"found {type(name_or_path).__name__}")
+    if not path.is_file():
+        raise InputError(f"{path}: no such file, and not a packaged cycle name; "
+                         f"expected one of {', '.join(PACKAGED_CYCLES)} or a CSV path")
+    return _parse_csv(_read_text(path), str(path), path.stem)
+
+
+@functools.lru_cache(maxsize=None)
+def _packaged(key: str) -> Cycle:
+    """Packaged schedule `key`, parsed once (cycles are immutable)."""
+    if key == "paper-combined":
+        u, h = _packaged("udds"), _packaged("hwfet")
+        iu = u.time_s <= _JOIN_S
+        ih = (h.time_s >= 1.0) & (h.time_s <= _HWFET_END_S)
+        return Cycle(key, np.concatenate([u.time_s[iu], h.time_s[ih] + _JOIN_S]),
+                     np.concatenate([u.speed_m_s[iu], h.speed_m_s[ih]]),
+                     description=PACKAGED_CYCLES[key])
+    res = resources.files("isasim").joinpath(f"{_DATA}/{key}.csv")
+    cyc = _parse_csv(res.read_text(encoding="utf-8"), str(res), key)
+    return Cycle(key, cyc.time_s, cyc.speed_m_s, cyc.grade_rad, PACKAGED_CYCLES[key])
+
+
+def _read_text(path: Path) -> str:
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read file ({exc.strerror})") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path}: line {line}: expected UTF-8 text, found byte "
+                         f"0x{data[exc.start]:02x} at offset {exc.start}") from None
+
+
+def _parse_csv(text: str, label: str, name: str) -> Cycle:
+    """Parse schedule CSV `text`; `label` (the path) starts every error message."""
+    header = header_line = None
+    description = ""
+    times, speeds, grades = [], [], []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        if line.lstrip().startswith("#"):
+            description = description or line.lstrip().lstrip("#").strip()
+            continue
+        cells = [c.strip() for c in next(csv.reader([line]))]
+        where = f"{label}: line {lineno}"
+        if header is None:
+            header, header_line = [c.lower() for c in cells], lineno
+            speed_col, grade_col = _check_header(header, where)
+            cols = {c: header.index(c) for c in ("time_s", speed_col, grade_col) if c}
+            continue
+        if len(cells) != len(header):
+            raise InputError(f"{where}: expected {len(header)} cells "
+                             f"({','.join(header)}), found {len(cells)}")
+        vals = {c: _number(cells[i], f"{where}, column {c}") for c, i in cols.items()}
+        t, v = vals["time_s"], vals[speed_col] * SPEED_COLUMNS[speed_col]
+        if times and t <= times[-1]:
+            raise InputError(f"{where}, column time_s: expected time strictly increasing, "
+                             f"found {t:g} s after {times[-1]:g} s on line {prev_line}")
+        if v < 0.0:
+            raise InputError(f"{where}, column {speed_col}: expected speed >= 0, "
+                             f"found {cells[cols[speed_col]]}")
+        if v > MAX_SPEED_M_S:
+            raise InputError(f"{where}, column {speed_col}: expected speed <= "
+                             f"{MAX_SPEED_M_S:g} m/s (224 mph, 360 km/h), found "
+                             f"{cells[cols[speed_col]]} ({v:.1f} m/s)")
+        g = vals.get(grade_col, 0.0)
+        if abs(g) > MAX_GRADE_PCT:
+            raise InputError(f"{where}, column grade_pct: expected |grade_pct| <= "
+                             f"{MAX_GRADE_PCT:g} (percent), found {cells[cols[grade_col]]}")
+        times.append(t)
+        speeds.append(v)
+        grades.append(math.atan(g / 100.0))
+        prev_line = lineno
+    if header is None:
+        raise InputError(f"{label}: empty file: expected a header row and at least 2 "
+                         f"data rows, found {'only comments' if description else 'nothing'}")
+    if not times:
+        raise InputError(f"{label}: line {header_line}: expected at least 2 data rows "
+                         f"after the header, found none")
+    if len(times) < 2:
+        raise InputError(f"{label}: line {prev_line}: expected at least 2 data rows, "
+                         f"found 1")
+    return Cycle(name, times, speeds, grades, description or f"user schedule {label}")
+
+
+def _check_header(header: list[str], where: str) -> tuple[str, str | None]:
+    """Validate header names; return (speed column, grade column or None)."""
+    found = f"found columns {', '.join(header)}"
+    dup = sorted({c for c in header if c and header.count(c) > 1})
+    if dup:
+        raise InputError(f"{where}, column {dup[0]}: expected each column once, {found}")
+    if "time_s" not in header:
+        raise InputError(f"{where}, column time_s: expected a time_s column, {found}")
+    speed = [c for c in header if c in SPEED_COLUMNS]
+    if not speed:
+        raise InputError(f"{where}: expected exactly one speed column "
+                         f"({', '.join(SPEED_COLUMNS)}), {found}")
+    if len(speed) > 1:
+        raise InputError(f"{where}, columns {' and '.join(speed)}: expected exactly one "
+                         f"speed column, found {len(speed)}")
+    return speed[0], ("grade_pct" if "grade_pct" in header else None)
+
+
+def _number(cell: str, where: str) -> float:
+    """Cell as a finite float, else InputError naming `where`."""
+    try:
+        x = float(cell)
+    except ValueError:
+        raise InputError(f"{where}: expected a number, found {cell!r}") from None
+    if not math.isfinite(x):
+        raise InputError(f"{where}: expected a finite number, found {cell!r}")
+    return x

@@ -1,0 +1,11 @@
+"""Errors raised for bad user input.
+
+Every problem a user can cause (a bad schedule file, a bad vehicle file, a bad
+command-line argument) is raised as :class:`InputError`, whose message names the
+file, line, column or key and what was expected.  The command line prints the
+message on one line and exits non-zero; it never shows a traceback for these.
+"""
+
+
+class InputError(ValueError):
+    """A user-supplied file or value is unusable; the message says where and why."""

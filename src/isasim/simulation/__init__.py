@@ -1,0 +1,1 @@
+"""The simulation loop (compiled kernel), its driver (`simulate`) and the result type."""

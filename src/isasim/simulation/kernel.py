@@ -1,0 +1,301 @@
+"""The fixed-step forward simulation loop (compiled by numba unless ISASIM_NO_JIT=1).
+
+Contract
+--------
+1. One explicit fixed step ``dt`` for every continuous state: engine speed
+   ``omega_e``, vehicle speed ``v``, boost ``b``, idle-governor integral, driver
+   integral, heave compression ``delta`` and its rate.  Discrete states: gear,
+   time in gear, lock-up (locked/open) and its engagement timer.
+2. Each step, in signal-flow order: schedule -> driver -> gearbox controller (shift,
+   lock-up) -> fuel-injection controller -> torques -> accelerations -> state update.
+   Torques are evaluated at the start of the step (explicit Euler); the vehicle and
+   crank speeds are then advanced, the heave state by semi-implicit Euler.
+3. Energy bookkeeping: every power flow is integrated as torque x (mid-step speed)
+   x dt, which makes the discrete energy balance of each rigid body exact: the audit
+   closes to rounding unless a flow is missing.  Instantaneous events (shift,
+   lock-up engagement) are inelastic impacts whose kinetic-energy loss is booked.
+4. Outputs: a row of ``OUT_COLUMNS`` every ``record_every`` steps, the energy totals
+   ``ENERGY_KEYS`` and the final state.
+"""
+import numpy as np
+
+from .._jit import jit
+from ..interp import interp1
+from ..components.engine import brake_torque, fuel_flow, fuel_command, boost_rate
+from ..components.torque_converter import fluid_torques
+from ..components.transmission import shift_decision, lockup_command
+from ..components.vehicle_body import aero_force, grade_force, heave_accel
+from ..components.accessories import accessory_torque
+from ..components.driver import pedals
+
+OUT_COLUMNS = (
+    "time_s", "schedule_speed_m_s", "speed_m_s", "gear", "accelerator", "brake_pedal",
+    "engine_speed_rad_s", "engine_torque_Nm", "fuel_rate_kg_s", "fuel_per_cycle_mg",
+    "boost", "turbine_speed_rad_s", "pump_torque_Nm", "turbine_torque_Nm", "lockup",
+    "friction_brake_torque_Nm", "engine_power_W", "accessory_power_W",
+    "converter_loss_W", "clutch_loss_W", "gearbox_loss_W", "driveline_loss_W",
+    "aero_power_W", "rolling_power_W", "grade_power_W", "friction_brake_power_W",
+    "wheel_power_W", "normal_load_N", "grade_rad",
+)
+ENERGY_KEYS = (   # order = index into the kernel's ``energy`` array
+    "fuel_J", "engine_brake_work_J", "accessory_J", "converter_loss_J", "clutch_loss_J",
+    "gearbox_loss_J", "driveline_loss_J", "aero_J", "rolling_J", "friction_brake_J",
+    "grade_work_J", "shift_loss_J", "heave_damper_J", "heave_gravity_work_J",
+    "fuel_kg", "distance_m",
+)
+STATE_KEYS = ("speed_m_s", "engine_speed_rad_s", "gear", "lockup", "heave_m", "heave_rate_m_s",
+              "time_s")
+N_OUT = len(OUT_COLUMNS)
+
+
+@jit
+def equivalent_masses(pb, pdl, ptc, ratio):
+    """(m_eq without turbine, m_eq with turbine) [kg] for an overall gearbox ratio."""
+    r = pb.wheel_radius_m
+    base = pb.mass_kg + (pdl.wheel_inertia_kgm2 + pdl.prop_inertia_kgm2 * pdl.axle_ratio ** 2) / (r * r)
+    g = ratio * pdl.transfer_ratio * pdl.axle_ratio
+    return base, base + ptc.turbine_inertia_kgm2 * g * g / (r * r)
+
+
+@jit
+def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, record_every,
+        v0, omega0, gear0):
+    n_rec = (n_steps + record_every - 1) // record_every
+    out = np.zeros((n_rec, N_OUT))
+    energy = np.zeros(len(ENERGY_KEYS))
+    r = pb.wheel_radius_m
+    i_fd = pdl.transfer_ratio * pdl.axle_ratio
+    eta_fd = pdl.transfer_efficiency * pdl.axle_efficiency
+    t0 = cyc_t[0]
+
+    v = v0
+    w_e = omega0
+    gear = gear0
+    t_gear = 1e3
+    locked = False
+    lock_t = 0.0
+    boost = 0.0
+    idle_int = 0.0
+    drv_int = 0.0
+    grade0 = interp1(t0, cyc_t, cyc_grade)
+    delta = pb.mass_kg * 9.80665 * np.cos(grade0) / pb.heave_stiffness_N_m
+    delta_dot = 0.0
+
+    for k in range(n_steps):
+        t = t0 + k * dt
+        v_ref = interp1(t, cyc_t, cyc_v)
+        v_la = interp1(t + pd.lookahead_s, cyc_t, cyc_v)
+        a_ref = (v_la - v_ref) / pd.lookahead_s
+        grade = interp1(t, cyc_t, cyc_grade)
+
+        m_base, m_eq = equivalent_masses(pb, pdl, ptc, ptx.ratios[gear])
+        h_acc, normal = heave_accel(pb, grade, delta, delta_dot)
+        f_roll_max = pb.rolling_resistance * normal
+        f_grade = grade_force(pb, grade)
+        f_ff = m_eq * a_ref + aero_force(pb, v_ref) + f_roll_max + f_grade
+        accel, brake, integ = pedals(pd, m_eq, v, v_ref, f_ff, drv_int)
+        if v_ref <= 0.0 and v < pd.stop_speed_m_s:
+            drv_int = 0.0
+        else:
+            drv_int += integ * (v_ref - v) * dt
+        braking = brake > 0.0
+
+        # ---- gearbox controller: shift (inelastic clutch engagement), lock-up command
+        new_gear = shift_decision(ptx, gear, v, accel, t_gear)
+        shift_loss = 0.0
+        if new_gear != gear:
+            g_old = ptx.ratios[gear] * i_fd
+            g_new = ptx.ratios[new_gear] * i_fd
+            jt = ptc.turbine_inertia_kgm2 / (r * r)
+            ke0 = 0.5 * m_base * v * v + 0.5 * jt * (g_old * v) ** 2
+            v = (m_base + jt * g_old * g_new) * v / (m_base + jt * g_new * g_new)
+            gear = new_gear
+            m_base, m_eq = equivalent_masses(pb, pdl, ptc, ptx.ratios[gear])
+            shift_loss = ke0 - 0.5 * m_eq * v * v
+            t_gear = 0.0
+            locked = False
+        lock_cmd = lockup_command(ptx, gear, ptx.ratios[gear] * i_fd * v / r, braking, t_gear)
+        if lock_cmd:
+            lock_t += dt
+        else:
+            lock_t = 0.0
+            locked = False
+
+        g_all = ptx.ratios[gear] * i_fd
+        eta_g = ptx.efficiency[gear]
+        w_t = g_all * v / r
+
+        # ---- engine: fuel-injection controller and torque table
+        m_f, m_full = fuel_command(pe, accel, w_e, boost, idle_int)
+        t_eng = brake_torque(pe, w_e, m_f)
+        mdot = fuel_flow(pe, w_e, m_f)
+        t_acc = accessory_torque(pa, w_e)
+        t_src = t_eng - t_acc
+
+        # ---- resistive forces (static at standstill: resolved by the clamp below)
+        f_aero = aero_force(pb, v)
+        w_out = i_fd * v / r  # gearbox output speed
+        spin = pdl.spin_loss_Nm * min(1.0, w_out) + pdl.spin_loss_Nm_per_rad_s * w_out
+        f_spin = spin * i_fd / r
+        f_brake = brake * pdl.brake_force_max_N
+        f_res = f_aero + f_roll_max + f_grade + f_spin
+
+        t_p = 0.0
+        t_t = 0.0
+        t_c = 0.0
+        s_dir = 1.0          # +1 power flows to the wheels, -1 from them, 0 lossless (edge case)
+        dw_e = 0.0
+        if locked:
+            # one rigid body: engine + vehicle; pick the efficiency direction that is consistent
+            s_dir = 0.0
+            for s in (1.0, -1.0):
+                eff = (eta_g * eta_fd) ** s
+                a_try = (g_all * eff * t_src / r - f_res - f_brake) / (
+                    m_eq + eff * g_all * g_all * pe.inertia_kgm2 / (r * r))
+                tin_try = t_src - pe.inertia_kgm2 * g_all * a_try / r
+                if (s > 0.0 and tin_try >= 0.0) or (s < 0.0 and tin_try < 0.0):
+                    s_dir = s
+                    break
+            eff = (eta_g * eta_fd) ** s_dir
+            a = (g_all * eff * t_src / r - f_res - f_brake) / (
+                m_eq + eff * g_all * g_all * pe.inertia_kgm2 / (r * r))
+            t_in = t_src - pe.inertia_kgm2 * g_all * a / r
+            if abs(t_in) > ptc.lockup_torque_Nm:
+                locked = False
+            else:
+                t_c = t_in
+                dw_e = g_all * a / r
+        if not locked:
+            t_p, t_t = fluid_torques(ptc, w_e, w_t)
+            if lock_cmd:
+                cap = ptc.lockup_torque_Nm * min(1.0, lock_t / ptc.lockup_engage_s)
+                t_c = cap if w_e > w_t else -cap
+            else:
+                t_c = 0.0
+            t_in = t_t + t_c
+            s_dir = 1.0 if t_in >= 0.0 else -1.0
+            eff = (eta_g * eta_fd) ** s_dir
+            dw_e = (t_src - t_p - t_c) / pe.inertia_kgm2
+            a = (g_all * eff * t_in / r - f_res - f_brake) / m_eq
+
+        # ---- vehicle update with static clamp at standstill
+        f_x = g_all * eff * t_in / r
+        v_new = v + a * dt
+        f_brake_act = f_brake
+        f_roll = f_roll_max
+        if v_new < 0.0:
+            deficit = -v_new * m_eq / dt      # force that the static brake/rolling did not need
+            take = min(deficit, f_brake_act)
+            f_brake_act -= take
+            deficit -= take
+            take = min(deficit, f_roll)
+            f_roll -= take
+            deficit -= take
+            f_brake_act -= deficit            # remainder: the brake/park hold reacts it
+            v_new = 0.0
+            if locked:
+                dw_e = g_all * (v_new - v) / (r * dt)
+        w_e_new = w_e + dw_e * dt
+        if locked:
+            w_e_new = g_all * v_new / r
+            if v_new <= 0.0:
+                locked = False
+        if w_e_new < 0.0:
+            w_e_new = 0.0
+
+        # ---- energy bookkeeping with mid-step speeds
+        v_mid = 0.5 * (v + v_new)
+        we_mid = 0.5 * (w_e + w_e_new)
+        wt_mid = g_all * v_mid / r
+        wo_mid = i_fd * v_mid / r
+        t_out = ptx.ratios[gear] * eta_g ** s_dir * t_in
+        energy[0] += mdot * pe.lhv_J_kg * dt
+        energy[1] += t_eng * we_mid * dt
+        energy[2] += t_acc * we_mid * dt
+        if locked:
+            p_conv = 0.0
+            p_clutch = 0.0
+        else:
+            p_conv = t_p * we_mid - t_t * wt_mid
+            p_clutch = t_c * (we_mid - wt_mid)
+        p_gear = t_in * wt_mid - t_out * wo_mid
+        p_fd = t_out * wo_mid - f_x * v_mid + f_spin * v_mid
+        energy[3] += p_conv * dt
+        energy[4] += p_clutch * dt
+        energy[5] += p_gear * dt
+        energy[6] += p_fd * dt
+        energy[7] += f_aero * v_mid * dt
+        energy[8] += f_roll * v_mid * dt
+        energy[9] += f_brake_act * v_mid * dt
+        energy[10] += f_grade * v_mid * dt
+        energy[11] += shift_loss
+        energy[14] += mdot * dt
+        energy[15] += v_mid * dt
+
+        # ---- lock-up engagement when the slip closes (inelastic, loss booked to the clutch)
+        if (not locked) and lock_cmd and w_e_new > 0.0:
+            s0 = w_e - w_t
+            s1 = w_e_new - g_all * v_new / r
+            if s0 * s1 <= 0.0 and v_new > 0.0:
+                j_veh = m_eq * r * r / (g_all * g_all)
+                w_c = (pe.inertia_kgm2 * w_e_new + j_veh * g_all * v_new / r) / (pe.inertia_kgm2 + j_veh)
+                ke0 = 0.5 * pe.inertia_kgm2 * w_e_new ** 2 + 0.5 * m_eq * v_new ** 2
+                w_e_new = w_c
+                v_new = w_c * r / g_all
+                energy[4] += ke0 - (0.5 * pe.inertia_kgm2 * w_c ** 2 + 0.5 * m_eq * v_new ** 2)
+                locked = True
+
+        # ---- heave (semi-implicit Euler)
+        dd_new = delta_dot + h_acc * dt
+        energy[12] += pb.heave_damping_Ns_m * delta_dot * dd_new * dt
+        energy[13] += pb.mass_kg * 9.80665 * np.cos(grade) * dd_new * dt
+        delta += dd_new * dt
+        delta_dot = dd_new
+
+        # ---- other states
+        boost += boost_rate(pe, m_f, m_full, boost) * dt
+        boost = min(1.0, max(0.0, boost))
+        if w_e < pe.cutoff_speed_rad_s:
+            idle_int += (pe.idle_speed_rad_s - w_e) * dt
+            if idle_int < 0.0:
+                idle_int = 0.0
+
+        if k % record_every == 0:
+            row = k // record_every
+            out[row, 0] = t
+            out[row, 1] = v_ref
+            out[row, 2] = v
+            out[row, 3] = gear + 1
+            out[row, 4] = accel
+            out[row, 5] = brake
+            out[row, 6] = w_e
+            out[row, 7] = t_eng
+            out[row, 8] = mdot
+            out[row, 9] = m_f * 1e6
+            out[row, 10] = boost
+            out[row, 11] = w_t
+            out[row, 12] = t_p
+            out[row, 13] = t_t
+            out[row, 14] = 1.0 if locked else 0.0
+            out[row, 15] = f_brake_act * r
+            out[row, 16] = t_eng * we_mid
+            out[row, 17] = t_acc * we_mid
+            out[row, 18] = p_conv
+            out[row, 19] = p_clutch
+            out[row, 20] = p_gear
+            out[row, 21] = p_fd
+            out[row, 22] = f_aero * v_mid
+            out[row, 23] = f_roll * v_mid
+            out[row, 24] = f_grade * v_mid
+            out[row, 25] = f_brake_act * v_mid
+            out[row, 26] = f_x * v_mid
+            out[row, 27] = normal
+            out[row, 28] = grade
+
+        v = v_new
+        w_e = w_e_new
+        t_gear += dt
+
+    state = np.array([v, w_e, float(gear), 1.0 if locked else 0.0, delta, delta_dot,
+                      t0 + n_steps * dt])
+    return out, energy, state

@@ -1,0 +1,146 @@
+"""The result of one run: time series, energy totals, and the summary a report quotes."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..units import G_ACCEL, L_PER_US_GALLON, M_PER_MILE, MPH_TO_M_S
+
+
+def trace_errors(time_s, schedule_m_s, speed_m_s, tol_mph=2.0, window_s=1.0):
+    """EPA-style trace check: (rms error [mph], time outside the tolerance band [s]).
+
+    The band at time t is [min v_ref - tol, max v_ref + tol] with the min and max taken
+    over [t - window, t + window] (the EPA's +-2 mph, +-1 s rule).
+    """
+    t = np.asarray(time_s)
+    ref = np.asarray(schedule_m_s) / MPH_TO_M_S
+    act = np.asarray(speed_m_s) / MPH_TO_M_S
+    dt = np.diff(t).mean() if t.size > 1 else 1.0
+    half = max(1, int(round(window_s / dt)))
+    padded = np.pad(ref, half, mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1)
+    lo = windows.min(axis=1) - tol_mph
+    hi = windows.max(axis=1) + tol_mph
+    outside = (act < lo) | (act > hi)
+    return float(np.sqrt(np.mean((act - ref) ** 2))), float(outside.sum() * dt)
+
+
+@dataclass
+class Result:
+    """Arrays of one run plus its energy books.
+
+    ``series`` maps column name (SI, unit in the name) to a 1-D array sampled at
+    ``sample_dt_s``; ``energy_J`` holds run totals; ``meta`` the run's settings.
+    """
+
+    vehicle_name: str
+    cycle_name: str
+    series: dict
+    energy_J: dict
+    initial_state: dict
+    final_state: dict
+    meta: dict = field(default_factory=dict)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per output sample; SI columns with units in their names."""
+        return pd.DataFrame(self.series)
+
+    # ------------------------------------------------------------------ audit
+    def kinetic_energy_J(self, state):
+        return state["kinetic_energy_J"]
+
+    def energy_audit(self) -> dict:
+        """Fuel energy against where it went.  Returns the terms [J] and the relative error.
+
+        fuel = engine loss + accessories + converter + lock-up clutch + gearbox + driveline
+               + shift losses + aero + rolling + friction brakes + heave damper
+               + change of kinetic energy + change of potential energy
+        with engine loss = fuel - engine brake work (thermal and friction losses).
+        The relative error is (fuel - sum of the right-hand side) / fuel.
+        """
+        e = self.energy_J
+        d_kin = self.final_state["kinetic_energy_J"] - self.initial_state["kinetic_energy_J"]
+        d_pot = e["grade_work_J"] + (self.final_state["heave_energy_J"] - self.initial_state["heave_energy_J"]) \
+            - e["heave_gravity_work_J"]
+        engine_loss = e["fuel_J"] - e["engine_brake_work_J"]
+        sinks = {
+            "engine_loss_J": engine_loss,
+            "accessory_J": e["accessory_J"],
+            "converter_loss_J": e["converter_loss_J"],
+            "clutch_loss_J": e["clutch_loss_J"],
+            "gearbox_loss_J": e["gearbox_loss_J"],
+            "driveline_loss_J": e["driveline_loss_J"],
+            "shift_loss_J": e["shift_loss_J"],
+            "aero_J": e["aero_J"],
+            "rolling_J": e["rolling_J"],
+            "friction_brake_J": e["friction_brake_J"],
+            "heave_damper_J": e["heave_damper_J"],
+            "kinetic_change_J": d_kin,
+            "potential_change_J": d_pot,
+        }
+        total = sum(sinks.values())
+        fuel = e["fuel_J"]
+        rel = (fuel - total) / fuel if fuel > 0 else 0.0
+        return {"fuel_J": fuel, **sinks, "residual_J": fuel - total, "rel_error": rel}
+
+    # ---------------------------------------------------------------- summary
+    def summary(self) -> dict:
+        """Plain numbers for a report (floats, ints, strings, or None)."""
+        e = self.energy_J
+        s = self.series
+        fuel_kg = e["fuel_kg"]
+        fuel_L = fuel_kg / self.meta["fuel_density_kg_L"]
+        dist_m = e["distance_m"]
+        dist_mi = dist_m / M_PER_MILE
+        gallons = fuel_L / L_PER_US_GALLON
+        rms, outside = trace_errors(s["time_s"], s["schedule_speed_m_s"], s["speed_m_s"])
+        audit = self.energy_audit()
+        out = {
+            "vehicle": self.vehicle_name,
+            "cycle": self.cycle_name,
+            "fuel_kg": fuel_kg,
+            "fuel_L": fuel_L,
+            "mpg": dist_mi / gallons if gallons > 0 else None,
+            "L_per_100km": 100.0 * fuel_L / (dist_m / 1000.0) if dist_m > 0 else None,
+            "distance_mi": dist_mi,
+            "distance_km": dist_m / 1000.0,
+            "duration_s": self.meta["duration_s"],
+            "energy_audit_rel_error": audit["rel_error"],
+            "trace_rms_error_mph": rms,
+            "trace_time_outside_2mph_s": outside,
+            "soc_initial": None,
+            "soc_final": None,
+            "wall_time_s": self.meta["wall_time_s"],
+            "time_step_s": self.meta["dt_s"],
+            "fuel_energy_MJ": e["fuel_J"] / 1e6,
+            "engine_work_MJ": e["engine_brake_work_J"] / 1e6,
+            "idle_fuel_rate_g_s": self.meta.get("idle_fuel_rate_g_s"),
+            "time_stopped_s": float(np.sum(np.asarray(s["speed_m_s"]) < 0.05) * self.meta["sample_dt_s"]),
+            "shifts": int(np.count_nonzero(np.diff(np.asarray(s["gear"])))),
+        }
+        for k, val in audit.items():
+            if k.endswith("_J"):
+                out["audit_" + k[:-2] + "_MJ"] = val / 1e6
+        return out
+
+
+def kinetic_energy(vehicle, v, omega_e, gear):
+    """Kinetic energy [J] of vehicle, rotating driveline and engine shaft."""
+    b, dl, tc, tx = vehicle.body, vehicle.driveline, vehicle.torque_converter, vehicle.transmission
+    r = b.wheel_radius_m
+    g = tx.ratios[gear] * dl.transfer_ratio * dl.axle_ratio
+    m_eq = b.mass_kg + (dl.wheel_inertia_kgm2 + dl.prop_inertia_kgm2 * dl.axle_ratio**2
+                        + tc.turbine_inertia_kgm2 * g * g) / (r * r)
+    return 0.5 * m_eq * v * v + 0.5 * vehicle.engine.inertia_kgm2 * omega_e**2
+
+
+def heave_energy(vehicle, delta, delta_dot):
+    """Heave kinetic + spring energy [J]."""
+    b = vehicle.body
+    return 0.5 * b.mass_kg * delta_dot**2 + 0.5 * b.heave_stiffness_N_m * delta**2
+
+
+__all__ = ["Result", "trace_errors", "kinetic_energy", "heave_energy", "G_ACCEL"]

@@ -1,0 +1,292 @@
+"""Vehicles: a TOML file a user can copy and edit, validated and turned into component parameters.
+
+``load_vehicle("hmmwv")`` loads a packaged vehicle; ``load_vehicle("my_truck.toml")``
+a user file.  A file may start with ``extends = "hmmwv"`` (a packaged name or a
+path) and then give only the keys it changes.  Every key carries its unit in its
+name; speeds of the engine are in rpm and shift points in mph because that is how
+they are quoted, and are converted to SI here.  See :data:`SCHEMA` for every key,
+its meaning and its accepted range; docs/MODEL.md for the values and sources.
+"""
+from __future__ import annotations
+
+import importlib.resources
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .components.accessories import AccessoryParams
+from .components.driver import DriverParams
+from .components.driveline import DrivelineParams
+from .components.engine import EngineParams, build_engine_tables
+from .components.torque_converter import TorqueConverterParams
+from .components.transmission import TransmissionParams, check_hysteresis
+from .components.vehicle_body import BodyParams
+from .errors import InputError
+from .schema import Field, load_toml, merge, validate
+from .units import MPH_TO_M_S, RPM_TO_RAD_S
+
+
+def F(lo, hi, doc, **kw):
+    """A float field in [lo, hi]."""
+    return Field("float", lo, hi, doc, **kw)
+
+
+SCHEMA = {
+    "": {
+        "name": Field("str", doc="vehicle name"),
+        "description": Field("str", doc="one-line description", optional=True, default=""),
+        "extends": Field("str", doc="packaged vehicle or path this file modifies", optional=True),
+    },
+    "body": {
+        "test_mass_kg": F(500, 30000, "test mass incl. payload [kg]"),
+        "drag_area_m2": F(0.1, 20, "drag coefficient x frontal area Cd*A [m^2]"),
+        "air_density_kg_m3": F(0.5, 1.5, "air density [kg/m^3]"),
+        "rolling_resistance": F(0.001, 0.1, "rolling-resistance coefficient Crr [-]"),
+        "wheel_radius_m": F(0.1, 1.5, "tyre rolling radius [m]"),
+        "heave_stiffness_N_m": F(1e3, 1e8, "lumped vertical stiffness, suspension in series with tyres [N/m]"),
+        "heave_damping_Ns_m": F(0, 1e7, "lumped vertical damping [N*s/m]"),
+    },
+    "fuel": {
+        "lower_heating_value_MJ_kg": F(10, 60, "fuel lower heating value [MJ/kg]"),
+        "density_kg_L": F(0.5, 1.2, "fuel density [kg/L]"),
+    },
+    "engine": {
+        "cylinders": Field("int", 1, 24, "number of cylinders (four-stroke)"),
+        "displacement_L": F(0.1, 50, "swept volume [L]"),
+        "crank_inertia_kgm2": F(0.01, 50, "crankshaft + flywheel inertia [kg*m^2]"),
+        "fuel_map": Field("table", doc="brake fuel map, long format", columns=("speed_rad_s", "torque_Nm", "fuel_kg_s")),
+        "fuel_map_torque_scale": F(0.05, 20, "torque (and fuel) scale applied to the fuel map [-]"),
+        "friction": Field("table", doc="friction torque vs speed", columns=("speed_rad_s", "friction_torque_Nm")),
+        "full_load": Field("table", doc="full-load brake torque vs speed", columns=("speed_rad_s", "torque_Nm")),
+        "idle_speed_rpm": F(200, 3000, "idle speed [rpm]"),
+        "rated_speed_rpm": F(500, 10000, "rated speed, start of the governor droop [rpm]"),
+        "high_idle_speed_rpm": F(500, 12000, "governed zero-fuel speed [rpm]"),
+        "cutoff_speed_rpm": F(200, 5000, "overrun fuel cut-off above this speed [rpm]"),
+        "idle_governor_kp_mg_per_rad_s": F(0, 100, "idle governor gain [mg/cyl/cycle per rad/s]"),
+        "idle_governor_ki_mg_per_rad": F(0, 1000, "idle governor integral gain [mg/cyl/cycle per rad]"),
+        "boost_time_constant_s": F(0.01, 20, "turbocharger lag time constant [s]"),
+        "boost_na_fuel_fraction": F(0.05, 1, "fraction of full-load fuel allowed with no boost [-]"),
+    },
+    "torque_converter": {
+        "curves": Field("table", doc="torque ratio and capacity vs speed ratio",
+                        columns=("speed_ratio", "torque_ratio", "capacity_Nm_s2_rad2")),
+        "capacity_factor_scale": F(0.05, 20, "scale on the capacity factor K (stall speed scales with it) [-]"),
+        "impeller_inertia_kgm2": F(0, 10, "impeller inertia, added to the crank [kg*m^2]"),
+        "turbine_inertia_kgm2": F(0, 10, "turbine + gearbox input inertia [kg*m^2]"),
+        "lockup_torque_Nm": F(0, 1e5, "lock-up clutch capacity [N*m]"),
+        "lockup_engage_s": F(0.01, 10, "lock-up clutch capacity ramp time [s]"),
+    },
+    "transmission": {
+        "gear_ratios": Field("floats", 0.2, 20, "gear ratios, 1st first [-]", min_length=1),
+        "gear_efficiency": Field("floats", 0.5, 1.0, "mesh efficiency per gear [-]", min_length=1),
+        "upshift_light_mph": Field("floats", 0, 200, "upshift speed at zero throttle, from gear n [mph]"),
+        "upshift_full_mph": Field("floats", 0, 200, "upshift speed at full throttle, from gear n [mph]"),
+        "downshift_light_mph": Field("floats", 0, 200, "downshift speed to gear n at zero throttle [mph]"),
+        "downshift_full_mph": Field("floats", 0, 200, "downshift speed to gear n at full throttle [mph]"),
+        "min_time_in_gear_s": F(0, 30, "minimum time between shifts [s]"),
+        "lockup_min_gear": Field("int", 1, 20, "lowest gear with converter lock-up"),
+        "lockup_min_turbine_rpm": F(0, 10000, "turbine speed above which lock-up is allowed [rpm]"),
+        "lockup_delay_s": F(0, 30, "delay after a shift before lock-up [s]"),
+    },
+    "driveline": {
+        "transfer_ratio": F(0.2, 10, "transfer case ratio (high range) [-]"),
+        "transfer_efficiency": F(0.5, 1, "transfer case efficiency [-]"),
+        "differential_ratio": F(0.5, 20, "axle differential ratio [-]"),
+        "hub_ratio": F(0.2, 10, "wheel-end (geared hub) reduction [-]"),
+        "axle_efficiency": F(0.5, 1, "differential x hub efficiency [-]"),
+        "spin_loss_Nm": F(0, 1000, "constant drag torque at the gearbox output [N*m]"),
+        "spin_loss_Nm_per_rad_s": F(0, 100, "viscous drag at the gearbox output [N*m/(rad/s)]"),
+        "prop_inertia_kgm2": F(0, 50, "gearbox output + propeller shafts + diff inputs [kg*m^2]"),
+        "wheel_ends": Field("int", 2, 16, "number of driven wheel ends"),
+        "wheel_end_inertia_kgm2": F(0, 100, "inertia of one wheel end: tyre, rim, hub, half-shaft [kg*m^2]"),
+        "brake_torque_max_Nm_per_wheel": F(100, 1e5, "friction brake torque per wheel end [N*m]"),
+    },
+    "accessories": {
+        "mechanical_kW": F(0, 100, "mechanical accessory load while the engine runs [kW]"),
+        "electrical_kW": F(0, 100, "electrical accessory load [kW]"),
+        "alternator_efficiency": F(0.2, 1, "belt alternator efficiency (conventional) [-]"),
+    },
+    "driver": {
+        "kp_per_s": F(0, 100, "proportional gain per unit mass [1/s]"),
+        "ki_per_s2": F(0, 100, "integral gain per unit mass [1/s^2]"),
+        "lookahead_s": F(0.1, 10, "feed-forward look-ahead on the schedule [s]"),
+        "drive_force_max_kN": F(0.1, 1000, "approximate full-pedal tractive force at low speed [kN]"),
+        "drive_power_kW": F(1, 5000, "approximate full-pedal power at the wheels [kW]"),
+        "hold_brake_fraction": F(0, 1, "brake fraction held at standstill [-]"),
+        "stop_speed_mph": F(0, 5, "below this speed with a zero schedule the driver holds the brake [mph]"),
+    },
+}
+
+PACKAGED_VEHICLES = {
+    "hmmwv": "HMMWV with 6.0 L V8 diesel, torque converter and 4L80-E (the paper's conventional truck)",
+}
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A validated vehicle: its values by section, and the component parameter objects."""
+
+    name: str
+    description: str
+    source: str
+    values: dict
+    engine: EngineParams
+    torque_converter: TorqueConverterParams
+    transmission: TransmissionParams
+    driveline: DrivelineParams
+    body: BodyParams
+    driver: DriverParams
+    accessories: AccessoryParams
+    fuel_density_kg_L: float
+    doc: dict = field(repr=False, default_factory=dict)
+
+    def modified(self, changes: dict) -> "Vehicle":
+        """A copy with ``changes`` (section -> key -> value, as in the file) applied and validated."""
+        return from_document(merge(self.doc, changes), self.source + " (modified)", self._base_dir())
+
+    def _base_dir(self):
+        p = Path(self.source)
+        return p.parent if p.exists() else None
+
+
+def _packaged_path(name: str) -> Path:
+    return Path(str(importlib.resources.files("isasim") / "data" / "vehicles" / f"{name}.toml"))
+
+
+def _resolve(name_or_path) -> Path:
+    key = str(name_or_path)
+    if key.lower() in PACKAGED_VEHICLES:
+        return _packaged_path(key.lower())
+    path = Path(key)
+    if path.is_file():
+        return path
+    raise InputError(f"{key}: no such file, and not a packaged vehicle (packaged: {', '.join(PACKAGED_VEHICLES)})")
+
+
+def _read_with_extends(path: Path, seen=()) -> dict:
+    doc = load_toml(path)
+    parent = doc.get("extends")
+    if parent is None:
+        return doc
+    if not isinstance(parent, str):
+        raise InputError(f"{path}: extends = {parent!r}: expected a vehicle name or path (a string)")
+    ppath = _resolve(parent) if parent.lower() in PACKAGED_VEHICLES else (path.parent / parent)
+    if not ppath.is_file():
+        raise InputError(f"{path}: extends = \"{parent}\": no such file, and not a packaged vehicle")
+    if ppath.resolve() in seen:
+        raise InputError(f"{path}: extends = \"{parent}\": circular extends")
+    base = _read_with_extends(ppath, seen + (path.resolve(),))
+    base.pop("extends", None)
+    return merge(base, doc)
+
+
+def load_vehicle(name_or_path) -> Vehicle:
+    """Load and validate a vehicle by packaged name (see ``isasim vehicles``) or TOML path.
+
+    Raises :class:`~isasim.errors.InputError` naming the file and key for a missing
+    or unknown key, a wrong type, a value outside its physical range, or
+    inconsistent values (e.g. idle speed above rated speed).
+    """
+    if isinstance(name_or_path, Vehicle):
+        return name_or_path
+    path = _resolve(name_or_path)
+    return from_document(_read_with_extends(path), str(path), path.parent)
+
+
+def _require(cond, source, key, msg):
+    if not cond:
+        raise InputError(f"{source}: {key}: {msg}")
+
+
+def from_document(doc: dict, source: str, base_dir) -> Vehicle:
+    """Validate a parsed vehicle document and build the component parameters."""
+    vals = validate(doc, SCHEMA, source, base_dir)
+    top, b, fu, e, tc, tx, dl, ac, dr = (vals[s] for s in (
+        "", "body", "fuel", "engine", "torque_converter", "transmission", "driveline",
+        "accessories", "driver"))
+
+    # --- consistency between keys
+    _require(e["idle_speed_rpm"] < e["rated_speed_rpm"] < e["high_idle_speed_rpm"], source,
+             "[engine] idle_speed_rpm, rated_speed_rpm, high_idle_speed_rpm", "must increase in this order")
+    n = len(tx["gear_ratios"])
+    _require(len(tx["gear_efficiency"]) == n, source, "[transmission] gear_efficiency",
+             f"needs one value per gear ({n})")
+    _require(all(a > c for a, c in zip(tx["gear_ratios"], tx["gear_ratios"][1:])), source,
+             "[transmission] gear_ratios", "must decrease from 1st gear upwards")
+    for key in ("upshift_light_mph", "upshift_full_mph", "downshift_light_mph", "downshift_full_mph"):
+        _require(len(tx[key]) == n - 1, source, f"[transmission] {key}", f"needs {n - 1} values (one per shift)")
+    _require(tx["lockup_min_gear"] <= n, source, "[transmission] lockup_min_gear", f"must be at most {n}")
+
+    lhv = fu["lower_heating_value_MJ_kg"] * 1e6
+    rpm = RPM_TO_RAD_S
+    s_t = e["fuel_map_torque_scale"]
+    fm, fr, fl = e["fuel_map"], e["friction"], e["full_load"]
+    speed_axis = np.arange(0.0, e["high_idle_speed_rpm"] + 300.0, 50.0) * rpm
+    try:
+        fuel_axis, table, max_fuel, friction, full_load = build_engine_tables(
+            fm["speed_rad_s"], fm["torque_Nm"] * s_t, fm["fuel_kg_s"] * s_t,
+            fr["speed_rad_s"], fr["friction_torque_Nm"], fl["speed_rad_s"], fl["torque_Nm"],
+            e["cylinders"], lhv, speed_axis)
+    except ValueError as exc:
+        raise InputError(f"{source}: [engine] fuel_map: {exc}") from None
+    engine = EngineParams(
+        n_cyl=float(e["cylinders"]), displacement_m3=e["displacement_L"] * 1e-3,
+        inertia_kgm2=e["crank_inertia_kgm2"] + tc["impeller_inertia_kgm2"], lhv_J_kg=lhv,
+        idle_speed_rad_s=e["idle_speed_rpm"] * rpm, rated_speed_rad_s=e["rated_speed_rpm"] * rpm,
+        high_idle_speed_rad_s=e["high_idle_speed_rpm"] * rpm, cutoff_speed_rad_s=e["cutoff_speed_rpm"] * rpm,
+        idle_kp=e["idle_governor_kp_mg_per_rad_s"] * 1e-6, idle_ki=e["idle_governor_ki_mg_per_rad"] * 1e-6,
+        boost_tau_s=e["boost_time_constant_s"], boost_na_fraction=e["boost_na_fuel_fraction"],
+        speed_axis_rad_s=speed_axis, fuel_axis_kg=fuel_axis, torque_table_Nm=table,
+        max_fuel_kg=max_fuel, friction_Nm=friction, full_load_Nm=full_load)
+
+    curves = tc["curves"]
+    _require(np.all(np.diff(curves["speed_ratio"]) > 0), source, "[torque_converter] curves",
+             "speed_ratio must be strictly increasing")
+    converter = TorqueConverterParams(
+        speed_ratio=curves["speed_ratio"], torque_ratio=curves["torque_ratio"],
+        capacity_Nm_s2=curves["capacity_Nm_s2_rad2"], capacity_scale=tc["capacity_factor_scale"],
+        turbine_inertia_kgm2=tc["turbine_inertia_kgm2"], lockup_torque_Nm=tc["lockup_torque_Nm"],
+        lockup_engage_s=tc["lockup_engage_s"])
+
+    arr = lambda k, scale=1.0: np.array(tx[k], dtype=np.float64) * scale  # noqa: E731
+    transmission = TransmissionParams(
+        ratios=arr("gear_ratios"), efficiency=arr("gear_efficiency"),
+        upshift_light_m_s=arr("upshift_light_mph", MPH_TO_M_S), upshift_full_m_s=arr("upshift_full_mph", MPH_TO_M_S),
+        downshift_light_m_s=arr("downshift_light_mph", MPH_TO_M_S),
+        downshift_full_m_s=arr("downshift_full_mph", MPH_TO_M_S),
+        min_time_in_gear_s=tx["min_time_in_gear_s"], lockup_min_gear=float(tx["lockup_min_gear"]),
+        lockup_min_turbine_rad_s=tx["lockup_min_turbine_rpm"] * rpm, lockup_delay_s=tx["lockup_delay_s"])
+    try:
+        check_hysteresis(transmission)
+    except ValueError as exc:
+        raise InputError(f"{source}: [transmission] shift lines: {exc}") from None
+
+    driveline = DrivelineParams(
+        transfer_ratio=dl["transfer_ratio"], transfer_efficiency=dl["transfer_efficiency"],
+        axle_ratio=dl["differential_ratio"] * dl["hub_ratio"], axle_efficiency=dl["axle_efficiency"],
+        spin_loss_Nm=dl["spin_loss_Nm"], spin_loss_Nm_per_rad_s=dl["spin_loss_Nm_per_rad_s"],
+        prop_inertia_kgm2=dl["prop_inertia_kgm2"],
+        wheel_inertia_kgm2=dl["wheel_ends"] * dl["wheel_end_inertia_kgm2"],
+        brake_force_max_N=dl["wheel_ends"] * dl["brake_torque_max_Nm_per_wheel"] / b["wheel_radius_m"])
+    body = BodyParams(
+        mass_kg=b["test_mass_kg"], drag_area_m2=b["drag_area_m2"], air_density_kg_m3=b["air_density_kg_m3"],
+        rolling_resistance=b["rolling_resistance"], wheel_radius_m=b["wheel_radius_m"],
+        heave_stiffness_N_m=b["heave_stiffness_N_m"], heave_damping_Ns_m=b["heave_damping_Ns_m"])
+    driver = DriverParams(
+        kp_per_s=dr["kp_per_s"], ki_per_s2=dr["ki_per_s2"], lookahead_s=dr["lookahead_s"],
+        drive_force_max_N=dr["drive_force_max_kN"] * 1e3, drive_power_W=dr["drive_power_kW"] * 1e3,
+        brake_force_max_N=driveline.brake_force_max_N, hold_brake_fraction=dr["hold_brake_fraction"],
+        stop_speed_m_s=dr["stop_speed_mph"] * MPH_TO_M_S)
+    accessories = AccessoryParams(
+        mechanical_W=ac["mechanical_kW"] * 1e3, electrical_W=ac["electrical_kW"] * 1e3,
+        alternator_efficiency=ac["alternator_efficiency"], min_speed_rad_s=300.0 * rpm)
+    return Vehicle(
+        name=top["name"], description=top.get("description", ""), source=source, values=vals,
+        engine=engine, torque_converter=converter, transmission=transmission, driveline=driveline,
+        body=body, driver=driver, accessories=accessories, fuel_density_kg_L=fu["density_kg_L"], doc=doc)
+
+
+def list_vehicles():
+    """(name, description) of every packaged vehicle."""
+    return list(PACKAGED_VEHICLES.items())

@@ -59,7 +59,9 @@ def equivalent_masses(pb, pdl, ptc, ratio):
 
 @jit
 def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, record_every,
-        v0, omega0, gear0):
+        v0, omega0, gear0, test_mode, test_accel, test_brake):
+    """Integrate ``n_steps`` steps.  ``test_mode``: 0 driver in the loop; 1 fixed pedals
+    (``test_accel``, ``test_brake``, no shifts); 2 neutral coast (no drive torque, no pedals)."""
     n_rec = (n_steps + record_every - 1) // record_every
     out = np.zeros((n_rec, N_OUT))
     energy = np.zeros(len(ENERGY_KEYS))
@@ -89,11 +91,15 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
         grade = interp1(t, cyc_t, cyc_grade)
 
         m_base, m_eq = equivalent_masses(pb, pdl, ptc, ptx.ratios[gear])
+        if test_mode == 2:
+            m_eq = m_base               # neutral: the turbine is not on the wheels
         h_acc, normal = heave_accel(pb, grade, delta, delta_dot)
         f_roll_max = pb.rolling_resistance * normal
         f_grade = grade_force(pb, grade)
         f_ff = m_eq * a_ref + aero_force(pb, v_ref) + f_roll_max + f_grade
         accel, brake, integ = pedals(pd, m_eq, v, v_ref, f_ff, drv_int)
+        if test_mode != 0:
+            accel, brake, integ = test_accel, test_brake, 0.0
         if v_ref <= 0.0 and v < pd.stop_speed_m_s:
             drv_int = 0.0
         else:
@@ -101,7 +107,7 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
         braking = brake > 0.0
 
         # ---- gearbox controller: shift (inelastic clutch engagement), lock-up command
-        new_gear = shift_decision(ptx, gear, v, accel, t_gear)
+        new_gear = shift_decision(ptx, gear, v, accel, t_gear) if test_mode == 0 else gear
         shift_loss = 0.0
         if new_gear != gear:
             g_old = ptx.ratios[gear] * i_fd
@@ -173,6 +179,10 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
             else:
                 t_c = 0.0
             t_in = t_t + t_c
+            if test_mode == 2:          # neutral: the gearbox output is free
+                t_p = 0.0
+                t_t = 0.0
+                t_in = 0.0
             s_dir = 1.0 if t_in >= 0.0 else -1.0
             eff = (eta_g * eta_fd) ** s_dir
             dw_e = (t_src - t_p - t_c) / pe.inertia_kgm2

@@ -49,9 +49,6 @@ class Result:
         return pd.DataFrame(self.series)
 
     # ------------------------------------------------------------------ audit
-    def kinetic_energy_J(self, state):
-        return state["kinetic_energy_J"]
-
     def energy_audit(self) -> dict:
         """Fuel energy against where it went.  Returns the terms [J] and the relative error.
 
@@ -124,7 +121,16 @@ class Result:
         for k, val in audit.items():
             if k.endswith("_J"):
                 out["audit_" + k[:-2] + "_MJ"] = val / 1e6
-        return out
+        return {k: _plain(v) for k, v in out.items()}
+
+
+def _plain(value):
+    """numpy scalars to Python int/float so that a summary serialises to JSON as is."""
+    if isinstance(value, (np.floating, float)):
+        return float(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    return value
 
 
 def kinetic_energy(vehicle, v, omega_e, gear):

@@ -17,6 +17,9 @@ DEFAULT_DT_S = 0.01       # chosen by the step-convergence test (docs/MODEL.md)
 SAMPLE_DT_S = 0.1         # output at 10 Hz
 
 
+TEST_MODES = {"driver": 0, "fixed_pedals": 1, "neutral_coast": 2}
+
+
 def simulate(vehicle, cycle, dt_s: float = DEFAULT_DT_S, sample_dt_s: float = SAMPLE_DT_S) -> Result:
     """Simulate ``vehicle`` (name, path or :class:`Vehicle`) over ``cycle`` (name, path or :class:`Cycle`).
 
@@ -25,21 +28,36 @@ def simulate(vehicle, cycle, dt_s: float = DEFAULT_DT_S, sample_dt_s: float = SA
     """
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
+    if float(cyc.speed_m_s[0]) > 0:
+        raise InputError(f"cycle {cyc.name}: starts at {float(cyc.speed_m_s[0]):.2f} m/s; schedules must start at rest")
+    return _run(veh, cyc, dt_s, sample_dt_s, 0.0, "driver", 0.0, 0.0)
+
+
+def bench_run(vehicle, duration_s, mode, initial_speed_m_s=0.0, accelerator=0.0, brake=0.0,
+             gear=1, dt_s=DEFAULT_DT_S, sample_dt_s=SAMPLE_DT_S) -> Result:
+    """A bench test without the driver: ``mode`` "neutral_coast" (coast-down from
+    ``initial_speed_m_s`` in neutral) or "fixed_pedals" (constant pedals, fixed gear,
+    e.g. a converter stall test with full accelerator and brake)."""
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
+    t = np.array([0.0, float(duration_s)])
+    cyc = Cycle(name=f"test:{mode}", time_s=t, speed_m_s=np.zeros(2), grade_rad=np.zeros(2))
+    return _run(veh, cyc, dt_s, sample_dt_s, initial_speed_m_s, mode, accelerator, brake, gear - 1)
+
+
+def _run(veh, cyc, dt_s, sample_dt_s, v0, mode, accel, brake, gear0=0):
     if not (math.isfinite(dt_s) and 1e-5 <= dt_s <= 0.1):
         raise InputError(f"dt_s = {dt_s}: expected a time step from 1e-5 to 0.1 s")
     record_every = max(1, int(round(sample_dt_s / dt_s)))
     duration = float(cyc.time_s[-1] - cyc.time_s[0])
     n_steps = int(round(duration / dt_s))
-    v0 = float(cyc.speed_m_s[0])
     w0 = veh.engine.idle_speed_rad_s
-    if v0 > 0:
-        raise InputError(f"cycle {cyc.name}: starts at {v0:.2f} m/s; schedules must start at rest")
 
     start = time.perf_counter()
     out, energy, state = kernel.run(
         veh.engine, veh.torque_converter, veh.transmission, veh.driveline, veh.body, veh.driver,
         veh.accessories, np.ascontiguousarray(cyc.time_s), np.ascontiguousarray(cyc.speed_m_s),
-        np.ascontiguousarray(cyc.grade_rad), dt_s, n_steps, record_every, v0, w0, 0)
+        np.ascontiguousarray(cyc.grade_rad), dt_s, n_steps, record_every, float(v0), w0, gear0,
+        TEST_MODES[mode], float(accel), float(brake))
     wall = time.perf_counter() - start
 
     series = {name: out[:, i].copy() for i, name in enumerate(kernel.OUT_COLUMNS)}
@@ -49,7 +67,7 @@ def simulate(vehicle, cycle, dt_s: float = DEFAULT_DT_S, sample_dt_s: float = SA
     fin = dict(zip(kernel.STATE_KEYS, state.tolist()))
     b = veh.body
     delta0 = b.mass_kg * 9.80665 * math.cos(float(cyc.grade_rad[0])) / b.heave_stiffness_N_m
-    initial = {"kinetic_energy_J": kinetic_energy(veh, v0, w0, 0), "heave_energy_J": heave_energy(veh, delta0, 0.0)}
+    initial = {"kinetic_energy_J": kinetic_energy(veh, v0, w0, gear0), "heave_energy_J": heave_energy(veh, delta0, 0.0)}
     final = {**fin,
              "kinetic_energy_J": kinetic_energy(veh, fin["speed_m_s"], fin["engine_speed_rad_s"], int(fin["gear"])),
              "heave_energy_J": heave_energy(veh, fin["heave_m"], fin["heave_rate_m_s"])}

@@ -1,0 +1,206 @@
+"""Command line: ``isasim run | cycles | vehicles | reproduce`` (also ``python -m isasim``).
+
+``main(argv)`` returns the exit code: 0 on success, 2 for bad input (an
+:class:`~isasim.errors.InputError`, a missing file, an unwritable ``--out``, an
+invalid ``--dt``, or an argparse usage error).  Bad input is reported on stderr
+as ``isasim: error: <message>``, never as a traceback; any other exception is a
+bug and propagates.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import textwrap
+from pathlib import Path
+
+from . import __version__
+from .cycles import list_cycles, load_cycle
+from .errors import InputError
+from .reproduce import DEFAULT_OUT_DIR, check_outputs, format_table, jsonable, table2_rows, write_outputs
+from .simulation.simulate import DEFAULT_DT_S, simulate
+from .vehicle import list_vehicles, load_vehicle
+
+EXIT_OK = 0
+EXIT_INPUT = 2
+
+RUN_FILES = ("timeseries.csv", "summary.json")
+
+
+# ------------------------------------------------------------------ commands
+def cmd_run(args) -> int:
+    dt = _parse_dt(args.dt)
+    if args.out is not None:
+        check_outputs(args.out, RUN_FILES, args.force)      # before any work
+    vehicle = load_vehicle(args.vehicle)
+    cycle = load_cycle(args.cycle)
+    _note(f"simulating {vehicle.name} on {cycle.name} ({cycle.duration_s:g} s, dt {dt:g} s) ...")
+    result = simulate(vehicle, cycle, dt_s=dt)
+    summary = jsonable(result.summary())
+    if args.out is not None:
+        for path in write_outputs(args.out, {"timeseries.csv": result.to_dataframe(),
+                                             "summary.json": summary}, args.force):
+            _note(f"wrote {path}")
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        print(format_summary(summary))
+    return EXIT_OK
+
+
+def cmd_cycles(args) -> int:
+    rows = [["name", "duration [s]", "distance [mi]", "description"]]
+    rows += [[name, f"{dur:g}", f"{dist:.2f}", desc] for name, desc, dur, dist in list_cycles()]
+    print(format_table(rows, "lrrl"))
+    return EXIT_OK
+
+
+def cmd_vehicles(args) -> int:
+    rows = [["name", "description"]] + [[name, desc] for name, desc in list_vehicles()]
+    print(format_table(rows, "ll"))
+    return EXIT_OK
+
+
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce        # looked up at call time so it can be swapped in tests
+
+    report = reproduce(args.out, args.force)
+    print("Table 2 (conventional row)")
+    print(format_table(table2_rows(report)))
+    _note(f"wrote {Path(args.out) / 'summary.json'} and the time series")
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------ helpers
+def _note(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _parse_dt(text: str) -> float:
+    """``--dt`` as a positive finite float; the range is checked by :func:`simulate`."""
+    try:
+        dt = float(text)
+    except ValueError:
+        raise InputError(f"--dt {text}: expected a time step in seconds, e.g. {DEFAULT_DT_S}") from None
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"--dt {text}: expected a positive time step in seconds, e.g. {DEFAULT_DT_S}")
+    return dt
+
+
+def _num(value, fmt: str) -> str:
+    return "n/a" if value is None else format(value, fmt)
+
+
+def format_summary(s: dict) -> str:
+    """The main numbers of a run summary as a small two-column table."""
+    rows = [
+        ("fuel", _num(s["fuel_kg"], ".3f"), "kg"),
+        ("fuel volume", _num(s["fuel_L"], ".3f"), "L"),
+        ("fuel economy", _num(s["mpg"], ".2f"), "MPG"),
+        ("fuel consumption", _num(s["L_per_100km"], ".1f"), "L/100 km"),
+        ("distance", _num(s["distance_mi"], ".3f"), "mi"),
+        ("distance", _num(s["distance_km"], ".3f"), "km"),
+        ("duration", _num(s["duration_s"], ".1f"), "s"),
+        ("trace error (rms)", _num(s["trace_rms_error_mph"], ".2f"), "mph"),
+        ("time outside +/-2 mph", _num(s["trace_time_outside_2mph_s"], ".1f"), "s"),
+    ]
+    if s.get("soc_initial") is not None or s.get("soc_final") is not None:
+        rows.append(("state of charge", f"{_num(s['soc_initial'], '.3f')} -> {_num(s['soc_final'], '.3f')}", ""))
+    rows += [
+        ("energy audit error", _num(s["energy_audit_rel_error"], ".1e"), "(relative)"),
+        ("wall time", _num(s["wall_time_s"], ".2f"), "s"),
+    ]
+    head = f"{s['vehicle']} on {s['cycle']} (dt {s['time_step_s']:g} s)"
+    return head + "\n" + format_table([[a, b, c] for a, b, c in rows], "lrl")
+
+
+# ------------------------------------------------------------------ parser
+_Formatter = argparse.RawDescriptionHelpFormatter
+
+
+def _wrap(text: str) -> str:
+    return textwrap.fill(text, 78)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="isasim", formatter_class=_Formatter,
+        description=_wrap("Simulate conventional and ISA mild-hybrid vehicle powertrains over drive schedules."),
+        epilog="examples:\n"
+               "  isasim run --vehicle hmmwv --cycle udds\n"
+               "  isasim cycles\n"
+               "  isasim reproduce --out results\n\n"
+               "Run 'isasim COMMAND --help' for the options of a command.")
+    parser.add_argument("--version", action="version", version=f"isasim {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser(
+        "run", formatter_class=_Formatter, help="simulate one vehicle over one drive schedule",
+        description=_wrap("Simulate one vehicle over one drive schedule and print the summary "
+                          "(fuel, fuel economy, distance, trace error, energy audit)."),
+        epilog="examples:\n"
+               "  isasim run --vehicle hmmwv --cycle udds\n"
+               "  isasim run --vehicle my_truck.toml --cycle my_route.csv --json\n"
+               "  isasim run --vehicle hmmwv --cycle paper-combined --out results/ --force\n\n"
+               "--out writes DIR/timeseries.csv and DIR/summary.json; existing files are\n"
+               "only overwritten with --force.  See 'isasim vehicles' and 'isasim cycles'\n"
+               "for the packaged names.")
+    p.add_argument("--vehicle", required=True, metavar="NAME_OR_TOML",
+                   help="packaged vehicle name or path to a vehicle TOML file")
+    p.add_argument("--cycle", required=True, metavar="NAME_OR_CSV",
+                   help="packaged drive schedule name or path to a schedule CSV file")
+    p.add_argument("--dt", default=str(DEFAULT_DT_S), metavar="SECONDS", help="integration time step [s] (default: %(default)s)")
+    p.add_argument("--json", action="store_true",
+                   help="print the full summary as one JSON object (and nothing else) on stdout")
+    p.add_argument("--out", metavar="DIR", help="write timeseries.csv and summary.json into DIR")
+    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "cycles", formatter_class=_Formatter, help="list the packaged drive schedules",
+        description="List the packaged drive schedules: name, duration, distance, description.",
+        epilog="example:\n  isasim cycles\n\n"
+               "Any name listed can be passed to 'isasim run --cycle'; so can a CSV file\n"
+               "with columns time_s and speed_mph (or speed_m_s, speed_km_h), optional grade_pct.")
+    p.set_defaults(func=cmd_cycles)
+
+    p = sub.add_parser(
+        "vehicles", formatter_class=_Formatter, help="list the packaged vehicles",
+        description="List the packaged vehicles.",
+        epilog="example:\n  isasim vehicles\n\n"
+               "Any name listed can be passed to 'isasim run --vehicle'; so can a TOML file,\n"
+               "which may start with  extends = \"hmmwv\"  and change only some keys.")
+    p.set_defaults(func=cmd_vehicles)
+
+    p = sub.add_parser(
+        "reproduce", formatter_class=_Formatter, help="reproduce the paper's Table 2",
+        description=_wrap("Reproduce the paper's Table 2: run the conventional hmmwv on paper-combined "
+                          "and compare fuel and fuel economy with the paper (3.143 kg, 9.54 MPG)."),
+        epilog="example:\n  isasim reproduce --out results\n\n"
+               "Writes DIR/summary.json and DIR/conventional_timeseries.csv; existing files\n"
+               "are only overwritten with --force.")
+    p.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR", help="output directory (default: %(default)s)")
+    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.set_defaults(func=cmd_reproduce)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:              # --help, --version, usage errors
+        return exc.code if isinstance(exc.code, int) else (EXIT_OK if exc.code is None else EXIT_INPUT)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"isasim: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("isasim: interrupted", file=sys.stderr)
+        return 130
+
+
+__all__ = ["main", "build_parser", "format_summary"]

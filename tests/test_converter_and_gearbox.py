@@ -1,0 +1,79 @@
+"""Torque converter (stall, losses, coast) and the shift schedule (hysteresis, no hunting)."""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import isasim
+from isasim.components import engine as eng
+from isasim.components.accessories import accessory_torque
+from isasim.components.torque_converter import fluid_torques
+from isasim.components.transmission import shift_decision
+from isasim.simulation.simulate import bench_run
+from isasim.units import MPH_TO_M_S, RPM_TO_RAD_S
+
+
+def test_converter_never_creates_energy(hmmwv):
+    p = hmmwv.torque_converter
+    for w_p in (50.0, 150.0, 300.0):
+        for sr in np.linspace(0.0, 1.2, 61):
+            tp, tt = fluid_torques(p, w_p, sr * w_p)
+            assert tp * w_p - tt * sr * w_p >= -1e-9
+
+
+def test_converter_regions(hmmwv):
+    p = hmmwv.torque_converter
+    tp0, tt0 = fluid_torques(p, 200.0, 0.0)
+    assert tt0 / tp0 == pytest.approx(2.0)      # stall torque ratio of the 144K converter
+    assert fluid_torques(p, 200.0, 200.0) == (0.0, 0.0)  # coupling at SR = 1 carries no torque
+    tpc, ttc = fluid_torques(p, 200.0, 215.0)
+    assert tpc < 0.0 and ttc < 0.0              # overrun: the wheels drive the engine
+
+
+def test_stall_speed_matches_capacity_factor(hmmwv):
+    """Turbine held, full load: engine settles where T_e - T_acc = C(0) omega^2 / s_K^2."""
+    veh = hmmwv.modified({"driveline": {"brake_torque_max_Nm_per_wheel": 30000.0}})
+    res = bench_run(veh, 12.0, "fixed_pedals", accelerator=1.0, brake=1.0)
+    s = res.series
+    assert s["speed_m_s"].max() == 0.0
+    w_sim = s["engine_speed_rad_s"][-1]
+    tc, pe = veh.torque_converter, veh.engine
+    c0 = tc.capacity_Nm_s2[0] / tc.capacity_scale**2
+    ws = np.linspace(100.0, 320.0, 4001)
+    t_net = np.array([eng.brake_torque(pe, w, eng.full_load_fuel(pe, w)) - accessory_torque(veh.accessories, w)
+                      for w in ws])
+    w_expected = ws[np.argmin(np.abs(t_net - c0 * ws**2))]
+    assert w_sim == pytest.approx(w_expected, rel=3e-3)
+    assert 1800 * RPM_TO_RAD_S < w_sim < 2200 * RPM_TO_RAD_S   # SPEC: diesel stall about 2000 rpm
+
+
+@settings(max_examples=200, deadline=None)
+@given(throttle=st.floats(0.0, 1.0), shift=st.integers(0, 2), frac=st.floats(0.0, 0.95),
+       phase=st.floats(0.0, 6.28))
+def test_speed_wobble_inside_the_hysteresis_band_never_hunts(hmmwv, throttle, shift, frac, phase):
+    """Speed oscillating about an upshift point by less than the up-down gap shifts at most once."""
+    p = hmmwv.transmission
+    up = p.upshift_light_m_s[shift] + throttle * (p.upshift_full_m_s[shift] - p.upshift_light_m_s[shift])
+    dn = p.downshift_light_m_s[shift] + throttle * (p.downshift_full_m_s[shift] - p.downshift_light_m_s[shift])
+    amp = frac * (up - dn)
+    gear, t_gear, shifts = shift, 100.0, 0
+    for k in range(2000):
+        v = up - 0.5 * amp + amp * 0.5 * (1 + np.sin(0.05 * k + phase)) + 0.01
+        new = shift_decision(p, gear, v, throttle, t_gear)
+        t_gear += 0.1
+        if new != gear:
+            shifts += 1
+            gear, t_gear = new, 0.0
+    assert shifts <= 1
+
+
+def test_gear_is_held_the_minimum_time_on_every_packaged_schedule(hmmwv):
+    for name in ("udds", "hwfet", "us06", "nycc", "nedc", "wltc3b", "paper-combined"):
+        s = isasim.simulate(hmmwv, name).series
+        change_t = s["time_s"][1:][np.diff(s["gear"]) != 0]
+        assert change_t.size > 5, name
+        assert np.diff(change_t).min() >= hmmwv.transmission.min_time_in_gear_s - 0.11, name
+
+
+def test_schedule_lines_are_in_mph_from_the_file(hmmwv):
+    assert hmmwv.transmission.upshift_light_m_s[0] == pytest.approx(10.0 * MPH_TO_M_S)

@@ -1,0 +1,93 @@
+"""Vehicle TOML files: the packaged truck loads; every kind of bad edit names file and key."""
+import re
+from pathlib import Path
+
+import pytest
+
+import isasim
+from isasim.errors import InputError
+from isasim.vehicle import _packaged_path
+
+HMMWV_TEXT = _packaged_path("hmmwv").read_text()
+
+
+def write(tmp_path, text, name="truck.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def edit(key, new_line):
+    """The packaged file with the line setting ``key`` replaced (or removed when new_line is None)."""
+    lines = HMMWV_TEXT.splitlines()
+    out = []
+    found = False
+    for line in lines:
+        if re.match(rf"^{re.escape(key)}\s*=", line):
+            found = True
+            if new_line is not None:
+                out.append(new_line)
+        else:
+            out.append(line)
+    assert found, key
+    return "\n".join(out) + "\n"
+
+
+def test_packaged_vehicle_loads_and_is_the_papers_truck():
+    v = isasim.load_vehicle("hmmwv")
+    assert v.engine.n_cyl == 8 and v.engine.displacement_m3 == pytest.approx(6.0e-3)
+    assert tuple(v.transmission.ratios) == (2.48, 1.48, 1.00, 0.75)
+    assert v.driveline.axle_ratio == pytest.approx(2.56 * 1.92)
+
+
+def test_a_user_copy_loads_with_package_tables(tmp_path):
+    v = isasim.load_vehicle(write(tmp_path, HMMWV_TEXT))
+    assert v.body.mass_kg == isasim.load_vehicle("hmmwv").body.mass_kg
+
+
+@pytest.mark.parametrize("key, line, words", [
+    ("test_mass_kg", None, ["truck.toml", "[body]", "test_mass_kg", "missing"]),
+    ("test_mass_kg", "test_mass_kg = -5.0", ["truck.toml", "test_mass_kg", "500"]),
+    ("test_mass_kg", 'test_mass_kg = "heavy"', ["truck.toml", "test_mass_kg"]),
+    ("cylinders", "cylinders = 8.5", ["truck.toml", "cylinders"]),
+    ("rolling_resistance", "rolling_resistance = 0.9", ["truck.toml", "rolling_resistance", "0.1"]),
+    ("gear_ratios", "gear_ratios = [2.48, 1.48, 1.00]", ["truck.toml", "gear_efficiency"]),
+    ("gear_ratios", "gear_ratios = [1.48, 2.48, 1.00, 0.75]", ["truck.toml", "gear_ratios", "decrease"]),
+    ("idle_speed_rpm", "idle_speed_rpm = 3400.0", ["truck.toml", "idle_speed_rpm", "3000"]),
+    ("rated_speed_rpm", "rated_speed_rpm = 3700.0", ["truck.toml", "idle_speed_rpm", "increase"]),
+    ("downshift_light_mph", "downshift_light_mph = [6.0, 25.0, 26.0]", ["truck.toml", "shift", "below"]),
+    ("fuel_map", 'fuel_map = "nowhere.csv"', ["truck.toml", "fuel_map", "nowhere.csv"]),
+])
+def test_bad_values_name_file_and_key(tmp_path, key, line, words):
+    path = write(tmp_path, edit(key, line))
+    with pytest.raises(InputError) as err:
+        isasim.load_vehicle(path)
+    for w in words:
+        assert w in str(err.value), (w, str(err.value))
+
+
+def test_unknown_key_is_rejected_with_a_suggestion(tmp_path):
+    path = write(tmp_path, HMMWV_TEXT.replace("[body]\n", "[body]\ntest_mas_kg = 3000.0\n"))
+    with pytest.raises(InputError, match=r"test_mas_kg.*test_mass_kg"):
+        isasim.load_vehicle(path)
+
+
+def test_toml_syntax_error_names_the_line(tmp_path):
+    path = write(tmp_path, HMMWV_TEXT.replace("cylinders = 8", "cylinders = = 8"))
+    with pytest.raises(InputError, match=r"truck.toml.*line \d+"):
+        isasim.load_vehicle(path)
+
+
+def test_extends_changes_only_the_given_keys(tmp_path):
+    path = write(tmp_path, 'extends = "hmmwv"\nname = "light"\n[body]\ntest_mass_kg = 3000.0\n')
+    v = isasim.load_vehicle(path)
+    base = isasim.load_vehicle("hmmwv")
+    assert v.name == "light" and v.body.mass_kg == 3000.0
+    assert v.body.drag_area_m2 == base.body.drag_area_m2
+    lighter = isasim.simulate(v, "nycc").summary()["fuel_kg"]
+    assert lighter < isasim.simulate(base, "nycc").summary()["fuel_kg"]
+
+
+def test_unknown_vehicle_name_lists_the_packaged_ones():
+    with pytest.raises(InputError, match="hmmwv"):
+        isasim.load_vehicle("tank")

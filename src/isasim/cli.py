@@ -35,7 +35,6 @@ def cmd_run(args) -> int:
         check_outputs(args.out, RUN_FILES, args.force)      # before any work
     vehicle = load_vehicle(args.vehicle)
     cycle = load_cycle(args.cycle)
-    _note(f"simulating {vehicle.name} on {cycle.name} ({cycle.duration_s:g} s, dt {dt:g} s) ...")
     result = simulate(vehicle, cycle, dt_s=dt)
     summary = jsonable(result.summary())
     if args.out is not None:

@@ -1,0 +1,70 @@
+"""Speed and memory of the forward simulation.  Run:  python benchmarks/bench_forward.py
+
+Prints, for the conventional HMMWV over paper-combined (1400 s, dt = 0.01 s):
+compile time (fresh numba cache, in a child process), wall time per run (median of
+N after compilation), real-time factor, and peak memory (RSS of this process, and
+the Python-heap peak of one run).  Target: >= 10,000 x real time on one core.
+"""
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+
+CHILD = """
+import time, isasim
+veh, cyc = isasim.load_vehicle('hmmwv'), isasim.load_cycle('paper-combined')
+first = isasim.simulate(veh, cyc).meta['wall_time_s']
+print(first, isasim.simulate(veh, cyc).meta['wall_time_s'])
+"""
+
+
+def compile_time():
+    """Seconds the first call takes beyond a compiled one, in a fresh process with an empty numba cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
+        first, run = (float(x) for x in out.stdout.split())
+    return first - run
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=9)
+    ap.add_argument("--cycle", default="paper-combined")
+    ap.add_argument("--vehicle", default="hmmwv")
+    args = ap.parse_args()
+
+    import isasim
+    veh = isasim.load_vehicle(args.vehicle)
+    cyc = isasim.load_cycle(args.cycle)
+    isasim.simulate(veh, cyc)                      # compile or load the cache
+    walls = []
+    for _ in range(args.runs):
+        t0 = time.perf_counter()
+        res = isasim.simulate(veh, cyc)
+        walls.append(time.perf_counter() - t0)
+    kernel = [isasim.simulate(veh, cyc).meta["wall_time_s"] for _ in range(args.runs)]
+    tracemalloc.start()
+    isasim.simulate(veh, cyc)
+    _, heap_peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    duration = res.meta["duration_s"]
+    med = statistics.median(walls)
+    print(f"vehicle {args.vehicle}, cycle {args.cycle}: {duration:.0f} s simulated, dt {res.meta['dt_s']} s, "
+          f"{int(duration / res.meta['dt_s'])} steps")
+    print(f"compile time (fresh cache)   : {compile_time():8.2f} s")
+    print(f"wall time per run, median {args.runs}: {med:8.4f} s  (min {min(walls):.4f}, max {max(walls):.4f})")
+    print(f"  of which compiled loop     : {statistics.median(kernel):8.4f} s")
+    print(f"real-time factor             : {duration / med:8.0f} x   (target >= 10000 x, i.e. <= "
+          f"{duration / 1e4:.3f} s per run)")
+    print(f"peak Python heap, one run    : {heap_peak / 2**20:8.1f} MiB")
+    print(f"peak RSS of this process     : {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:8.1f} MiB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,294 @@
+"""Tests for the command line (isasim.cli), run in-process through main(argv)."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import isasim.cli
+import isasim.reproduce
+from isasim.cli import main
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+SUMMARY_KEYS = {"fuel_kg", "fuel_L", "mpg", "distance_mi", "distance_km", "duration_s",
+                "energy_audit_rel_error", "trace_rms_error_mph", "trace_time_outside_2mph_s",
+                "soc_initial", "soc_final", "wall_time_s"}
+
+
+@pytest.fixture(scope="module")
+def short_cycle(tmp_path_factory):
+    """A 90 s schedule: 0 -> 30 mph in 20 s, cruise, stop at 80 s, idle to 90 s."""
+    path = tmp_path_factory.mktemp("cycle") / "short.csv"
+    rows = ["# short test schedule", "time_s,speed_mph"]
+    for t in range(91):
+        v = 1.5 * t if t <= 20 else 30.0 if t <= 60 else max(0.0, 30.0 - 1.5 * (t - 60))
+        rows.append(f"{t},{v:g}")
+    path.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    return str(path)
+
+
+def run_json(capsys, *argv):
+    code = main(["run", "--vehicle", "hmmwv", *argv, "--json"])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_input_error(code, capsys_result, *fragments):
+    out, err = capsys_result
+    assert code == 2
+    assert err.startswith("isasim: error:"), err
+    assert "Traceback" not in err
+    for fragment in fragments:
+        assert fragment in err
+    return out, err
+
+
+# ---------------------------------------------------------------------- run
+def test_run_json_is_one_object(capsys, short_cycle):
+    code, out, err = run_json(capsys, "--cycle", short_cycle)
+    assert code == 0, err
+    summary = json.loads(out)                 # the whole of stdout is one JSON document
+    assert isinstance(summary, dict)
+    assert SUMMARY_KEYS <= summary.keys()
+    assert summary["duration_s"] == pytest.approx(90.0)
+    assert summary["distance_mi"] == pytest.approx(0.5, rel=0.05)
+    assert summary["fuel_kg"] > 0
+    assert summary["soc_initial"] is None and summary["soc_final"] is None
+    assert abs(summary["energy_audit_rel_error"]) < 1e-6
+    for key in SUMMARY_KEYS - {"soc_initial", "soc_final"}:
+        assert type(summary[key]) is float, key
+
+
+def test_run_json_packaged_cycle_and_dt(capsys):
+    code, out, err = run_json(capsys, "--cycle", "nycc", "--dt", "0.02")
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["cycle"] == "nycc"
+    assert summary["time_step_s"] == pytest.approx(0.02)
+
+
+def test_run_human_table(capsys, short_cycle):
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle]) == 0
+    out, _ = capsys.readouterr()
+    for label in ("fuel", "kg", "L", "MPG", "L/100 km", "mi", "km", "duration",
+                  "trace error", "+/-2 mph", "energy audit", "wall time"):
+        assert label in out, label
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(out)
+
+
+def test_run_out_no_overwrite_then_force(capsys, short_cycle, tmp_path, monkeypatch):
+    out_dir = tmp_path / "new" / "results"
+    argv = ["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--out", str(out_dir)]
+    assert main(argv + ["--json"]) == 0
+    out, err = capsys.readouterr()
+    csv_path, json_path = out_dir / "timeseries.csv", out_dir / "summary.json"
+    assert json.loads(out) == json.loads(json_path.read_text())
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert "time_s" in header and "speed_m_s" in header
+    assert len(csv_path.read_text().splitlines()) > 800          # 10 Hz over 90 s
+
+    # make the files recognisable and old, then try again without --force
+    csv_path.write_text("old csv\n")
+    json_path.write_text("{}\n")
+    for p in (csv_path, json_path):
+        os.utime(p, (1_000_000_000, 1_000_000_000))
+    before = {p: (p.read_bytes(), p.stat().st_mtime) for p in (csv_path, json_path)}
+
+    def no_simulation(*a, **k):
+        raise AssertionError("simulated although the output files exist")
+    with monkeypatch.context() as m:
+        m.setattr(isasim.cli, "simulate", no_simulation)
+        code = main(argv)
+        _, err = assert_input_error(code, capsys.readouterr(), "already exists", "--force")
+    assert err.count("\n") == 1                                 # one line
+    assert str(csv_path) in err or str(json_path) in err
+    assert {p: (p.read_bytes(), p.stat().st_mtime) for p in before} == before
+
+    # only one of the two files present: still refused
+    csv_path.unlink()
+    assert_input_error(main(argv), capsys.readouterr(), str(json_path))
+    assert not csv_path.exists() and json_path.read_text() == "{}\n"
+
+    assert main(argv + ["--force"]) == 0
+    out, err = capsys.readouterr()
+    assert "fuel" in out
+    assert json.loads(json_path.read_text())["fuel_kg"] > 0
+    assert csv_path.read_text().startswith("time_s,")
+    assert json_path.stat().st_mtime > 1_000_000_000
+    assert not [p for p in out_dir.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def test_run_unwritable_out(capsys, short_cycle, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    for out in (blocker, blocker / "sub"):
+        code = main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--out", str(out)])
+        stdout, _ = assert_input_error(code, capsys.readouterr(), "not a directory")
+        assert stdout == ""
+
+
+# ---------------------------------------------------------------- bad input
+@pytest.mark.parametrize("vehicle,cycle,fragment", [
+    ("no-such-truck", "nycc", "no-such-truck"),
+    ("hmmwv", "no-such-cycle", "no-such-cycle"),
+    ("hmmwv", "missing/file.csv", "missing/file.csv"),
+])
+def test_unknown_names(capsys, vehicle, cycle, fragment):
+    code = main(["run", "--vehicle", vehicle, "--cycle", cycle])
+    out, _ = assert_input_error(code, capsys.readouterr(), fragment)
+    assert out == ""
+
+
+def test_bad_csv(capsys, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,speed_mph\n0,0\n1,fast\n2,3\n")
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", str(bad), "--json"])
+    out, _ = assert_input_error(code, capsys.readouterr(), str(bad), "line 3", "speed_mph")
+    assert out == ""
+
+
+def test_bad_toml_key(capsys, tmp_path, short_cycle):
+    bad = tmp_path / "truck.toml"
+    bad.write_text('extends = "hmmwv"\n\n[body]\ndrag_aera_m2 = 3.0\n')
+    code = main(["run", "--vehicle", str(bad), "--cycle", short_cycle])
+    assert_input_error(code, capsys.readouterr(), str(bad), "drag_aera_m2")
+
+
+def test_bad_toml_several_problems_printed_as_is(capsys, tmp_path, short_cycle):
+    bad = tmp_path / "truck.toml"
+    bad.write_text('extends = "hmmwv"\n\n[body]\nbogus = 1\ntest_mass_kg = -5\n')
+    code = main(["run", "--vehicle", str(bad), "--cycle", short_cycle])
+    _, err = assert_input_error(code, capsys.readouterr(), "2 problems", "bogus", "test_mass_kg")
+    assert len(err.strip().splitlines()) == 3
+
+
+def test_invalid_toml_syntax(capsys, tmp_path, short_cycle):
+    bad = tmp_path / "broken.toml"
+    bad.write_text('name = "x\n')
+    code = main(["run", "--vehicle", str(bad), "--cycle", short_cycle])
+    assert_input_error(code, capsys.readouterr(), "invalid TOML")
+
+
+@pytest.mark.parametrize("dt", ["0", "-0.01", "abc", "nan", "inf", "5"])
+def test_invalid_dt(capsys, short_cycle, dt, tmp_path):
+    out_dir = tmp_path / "out"
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--dt", dt,
+                 "--out", str(out_dir)])
+    assert_input_error(code, capsys.readouterr())
+    assert not out_dir.exists()
+
+
+def test_usage_errors_exit_2(capsys):
+    assert main([]) == 2
+    assert main(["run", "--cycle", "nycc"]) == 2               # --vehicle missing
+    assert main(["fly"]) == 2
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_unexpected_errors_propagate(monkeypatch, short_cycle):
+    def boom(*a, **k):
+        raise RuntimeError("a real bug")
+    monkeypatch.setattr(isasim.cli, "simulate", boom)
+    with pytest.raises(RuntimeError, match="a real bug"):
+        main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle])
+
+
+# ------------------------------------------------------------- listings, help
+def test_cycles(capsys):
+    assert main(["cycles"]) == 0
+    out = capsys.readouterr().out
+    names = [line.split()[0] for line in out.splitlines()[1:]]
+    assert "paper-combined" in names and "udds" in names
+    assert "1400" in out and "10.10" in out
+
+
+def test_vehicles(capsys):
+    assert main(["vehicles"]) == 0
+    out = capsys.readouterr().out
+    assert "hmmwv" in [line.split()[0] for line in out.splitlines()[1:]]
+
+
+@pytest.mark.parametrize("argv", [[], ["run"], ["cycles"], ["vehicles"], ["reproduce"]])
+def test_help(capsys, argv):
+    assert main(argv + ["--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: isasim")
+    assert "example" in out
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert isasim.__version__ in capsys.readouterr().out
+
+
+def test_python_m_isasim_help():
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    proc = subprocess.run([sys.executable, "-m", "isasim", "--help"], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: isasim")
+    for command in ("run", "cycles", "vehicles", "reproduce"):
+        assert command in proc.stdout
+
+
+# ---------------------------------------------------------------- reproduce
+def test_reproduce(capsys, tmp_path):
+    out_dir = tmp_path / "repro"
+    assert main(["reproduce", "--out", str(out_dir)]) == 0
+    out, err = capsys.readouterr()
+    assert "Table 2 (conventional row)" in out
+    assert "3.143" in out and "9.54" in out and "%" in out
+    assert "[1/1] conventional hmmwv on paper-combined ..." in err
+
+    report = json.loads((out_dir / "summary.json").read_text())
+    assert report["paper"] == {"table2": {"conventional": {"fuel_kg": 3.143, "mpg": 9.54}}}
+    row, run = report["table2"]["conventional"], report["runs"]["conventional"]
+    assert set(row) == {"fuel_kg", "mpg"}
+    assert SUMMARY_KEYS <= run.keys()
+    assert row["fuel_kg"] == run["fuel_kg"] and row["mpg"] == run["mpg"]
+    assert run["cycle"] == "paper-combined" and run["vehicle"] == "hmmwv"
+    assert (out_dir / "conventional_timeseries.csv").stat().st_size > 0
+
+    mtimes = {p: p.stat().st_mtime_ns for p in out_dir.iterdir()}
+    assert_input_error(main(["reproduce", "--out", str(out_dir)]), capsys.readouterr(),
+                       "already exists")
+    assert {p: p.stat().st_mtime_ns for p in out_dir.iterdir()} == mtimes
+
+
+def test_reproduce_force_and_default_dir(capsys, tmp_path, monkeypatch):
+    """--force overwrites; the default directory is ./isasim-out (simulation stubbed out)."""
+    calls = []
+
+    def fake_reproduce(out_dir, force):
+        calls.append((out_dir, force))
+        return {"table2": {"conventional": {"fuel_kg": 3.0, "mpg": 10.0}},
+                "paper": isasim.reproduce.PAPER, "runs": {}}
+    monkeypatch.setattr(isasim.reproduce, "reproduce", fake_reproduce)
+    assert main(["reproduce"]) == 0
+    assert main(["reproduce", "--out", str(tmp_path), "--force"]) == 0
+    assert calls == [("isasim-out", False), (str(tmp_path), True)]
+    out = capsys.readouterr().out
+    assert "-4.5 %" in out and "+4.8 %" in out                  # 3.0 vs 3.143, 10.0 vs 9.54
+
+
+def test_reproduce_function_force(tmp_path):
+    (tmp_path / "summary.json").write_text("{}")
+    with pytest.raises(isasim.InputError, match="already exists"):
+        isasim.reproduce.reproduce(tmp_path, False, log=lambda text: None)
+    assert (tmp_path / "summary.json").read_text() == "{}"
+    report = isasim.reproduce.reproduce(tmp_path, True, log=lambda text: None)
+    assert json.loads((tmp_path / "summary.json").read_text()) == report
+
+
+def test_jsonable_numpy():
+    import numpy as np
+    from isasim.reproduce import jsonable
+    value = jsonable({"a": np.float64(1.5), "b": np.int64(3), "c": float("nan"),
+                      "d": [np.bool_(True)], "e": None})
+    assert value == {"a": 1.5, "b": 3, "c": None, "d": [True], "e": None}
+    assert type(value["a"]) is float and type(value["b"]) is int
+    json.dumps(value, allow_nan=False)

@@ -236,22 +236,37 @@ def test_python_m_isasim_help():
 
 
 # ---------------------------------------------------------------- reproduce
+TABLE2_KEYS = {"conventional", "isa", "improvement_pct"}
+TABLE3_KEYS = {"shutoff_pct", "regen_pct", "load_point_pct", "interaction_pct"}
+
+
 def test_reproduce(capsys, tmp_path):
     out_dir = tmp_path / "repro"
     assert main(["reproduce", "--out", str(out_dir)]) == 0
     out, err = capsys.readouterr()
-    assert "Table 2 (conventional row)" in out
-    assert "3.143" in out and "9.54" in out and "%" in out
-    assert "[1/1] conventional hmmwv on paper-combined ..." in err
+    assert "Table 2" in out and "Table 3" in out
+    assert "3.143" in out and "9.54" in out and "4.29 %" in out and "48 %" in out
+    assert "[1/6] conventional: hmmwv on paper-combined ..." in err
+    assert "[6/6]" in err and "elapsed" in err
 
     report = json.loads((out_dir / "summary.json").read_text())
-    assert report["paper"] == {"table2": {"conventional": {"fuel_kg": 3.143, "mpg": 9.54}}}
-    row, run = report["table2"]["conventional"], report["runs"]["conventional"]
-    assert set(row) == {"fuel_kg", "mpg"}
-    assert SUMMARY_KEYS <= run.keys()
-    assert row["fuel_kg"] == run["fuel_kg"] and row["mpg"] == run["mpg"]
-    assert run["cycle"] == "paper-combined" and run["vehicle"] == "hmmwv"
-    assert (out_dir / "conventional_timeseries.csv").stat().st_size > 0
+    assert TABLE2_KEYS <= report["table2"].keys() and TABLE2_KEYS <= report["paper"]["table2"].keys()
+    assert TABLE3_KEYS <= report["table3"].keys() and TABLE3_KEYS <= report["paper"]["table3"].keys()
+    assert report["paper"]["table2"]["conventional"] == {"fuel_kg": 3.143, "mpg": 9.54}
+    assert report["paper"]["table2"]["isa"] == {"fuel_kg": 3.025, "mpg": 9.95}
+    for key in ("conventional", "isa"):
+        row, run = report["table2"][key], report["runs"][key]
+        assert set(row) == {"fuel_kg", "mpg"}
+        assert SUMMARY_KEYS <= run.keys()
+        assert row["fuel_kg"] == run["fuel_kg"] and row["mpg"] == run["mpg"]
+        assert (out_dir / f"{key}_timeseries.csv").stat().st_size > 0
+    assert report["runs"]["isa"]["vehicle"] == "hmmwv-isa"
+    assert "initial SOC searched" in report["runs"]["isa"]["charge_balance"]
+    t3 = report["table3"]
+    shares = t3["shutoff_pct"] + t3["regen_pct"] + t3["load_point_pct"]
+    assert shares == pytest.approx(100.0)
+    assert report["table2"]["improvement_pct"] == pytest.approx(
+        100 * (report["runs"]["isa"]["mpg"] / report["runs"]["conventional"]["mpg"] - 1))
 
     mtimes = {p: p.stat().st_mtime_ns for p in out_dir.iterdir()}
     assert_input_error(main(["reproduce", "--out", str(out_dir)]), capsys.readouterr(),
@@ -262,26 +277,32 @@ def test_reproduce(capsys, tmp_path):
 def test_reproduce_force_and_default_dir(capsys, tmp_path, monkeypatch):
     """--force overwrites; the default directory is ./isasim-out (simulation stubbed out)."""
     calls = []
+    runs = {"conventional": {"fuel_kg": 3.0, "mpg": 10.0}, "isa": {"fuel_kg": 2.9, "mpg": 10.5},
+            "no_shutoff": {"fuel_kg": 2.95}, "no_regen": {"fuel_kg": 2.92}, "no_load_point": {"fuel_kg": 2.93}}
 
     def fake_reproduce(out_dir, force):
         calls.append((out_dir, force))
-        return {"table2": {"conventional": {"fuel_kg": 3.0, "mpg": 10.0}},
+        return {"table2": isasim.reproduce.table2(runs), "table3": isasim.reproduce.table3(runs),
                 "paper": isasim.reproduce.PAPER, "runs": {}}
     monkeypatch.setattr(isasim.reproduce, "reproduce", fake_reproduce)
     assert main(["reproduce"]) == 0
     assert main(["reproduce", "--out", str(tmp_path), "--force"]) == 0
     assert calls == [("isasim-out", False), (str(tmp_path), True)]
     out = capsys.readouterr().out
-    assert "-4.5 %" in out and "+4.8 %" in out                  # 3.0 vs 3.143, 10.0 vs 9.54
+    assert "5.00 %" in out                                       # 10.5 vs 10.0 MPG
+    assert "50 %" in out and "20 %" in out and "30 %" in out      # 0.05 : 0.02 : 0.03 kg
+    assert "+0 %" in out or "-0 %" in out                        # additive: no interaction
 
 
-def test_reproduce_function_force(tmp_path):
+def test_reproduce_function_force(tmp_path, monkeypatch):
+    monkeypatch.setattr(isasim.reproduce, "CYCLE", "nycc")       # a short schedule keeps this quick
     (tmp_path / "summary.json").write_text("{}")
     with pytest.raises(isasim.InputError, match="already exists"):
         isasim.reproduce.reproduce(tmp_path, False, log=lambda text: None)
     assert (tmp_path / "summary.json").read_text() == "{}"
     report = isasim.reproduce.reproduce(tmp_path, True, log=lambda text: None)
     assert json.loads((tmp_path / "summary.json").read_text()) == report
+    assert report["cycle"] == "nycc"
 
 
 def test_jsonable_numpy():

@@ -18,7 +18,8 @@ from pathlib import Path
 from . import __version__
 from .cycles import list_cycles, load_cycle
 from .errors import InputError
-from .reproduce import DEFAULT_OUT_DIR, check_outputs, format_table, jsonable, table2_rows, write_outputs
+from .reproduce import (DEFAULT_OUT_DIR, check_outputs, format_table, jsonable, table2_rows, table3_rows,
+                        write_outputs)
 from .simulation.simulate import DEFAULT_DT_S, simulate
 from .vehicle import list_vehicles, load_vehicle
 
@@ -65,8 +66,9 @@ def cmd_reproduce(args) -> int:
     from .reproduce import reproduce        # looked up at call time so it can be swapped in tests
 
     report = reproduce(args.out, args.force)
-    print("Table 2 (conventional row)")
     print(format_table(table2_rows(report)))
+    print()
+    print(format_table(table3_rows(report)))
     _note(f"wrote {Path(args.out) / 'summary.json'} and the time series")
     return EXIT_OK
 
@@ -173,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_vehicles)
 
     p = sub.add_parser(
-        "reproduce", formatter_class=_Formatter, help="reproduce the paper's Table 2",
+        "reproduce", formatter_class=_Formatter, help="reproduce the paper's Tables 2 and 3",
         description=_wrap("Reproduce the paper's Table 2: run the conventional hmmwv on paper-combined "
                           "and compare fuel and fuel economy with the paper (3.143 kg, 9.54 MPG)."),
         epilog="example:\n  isasim reproduce --out results\n\n"

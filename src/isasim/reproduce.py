@@ -1,17 +1,22 @@
 """Reproduce the paper's results (``isasim reproduce``), and the output helpers it shares with ``isasim run``.
 
-For now only the conventional row of Table 2 is run (the ``hmmwv`` over
-``paper-combined``); the hybrid runs are added by extending :data:`RUNS`,
-:data:`PAPER` and :func:`table2_rows`.
+Runs, all over ``paper-combined``:
 
-Files written to ``out_dir``:
+* ``conventional``: the ``hmmwv`` (Table 2, first row);
+* ``isa``: the ``hmmwv-isa`` with the paper's strategy, charge-balanced (Table 2, second row);
+* ``no_shutoff``, ``no_regen``, ``no_load_point``: the hybrid with one function of the
+  strategy switched off, each charge-balanced (Table 3);
+* ``isa_functions_off``: all three off (the ISA then only sustains the electrical load,
+  i.e. replaces the alternator): not in the paper, reported to explain the interaction.
 
-* ``summary.json``: ``{"table2": {row: {"fuel_kg", "mpg"}}, "paper": {"table2": ...},
-  "runs": {row: <full Result.summary()>}}``;
-* ``<row>_timeseries.csv``: the run's :meth:`Result.to_dataframe`, one per row.
+Table 3 attribution: the contribution of function k is ``c_k = F(without k) - F(isa)``
+[kg]; its share is ``100 c_k / sum(c)`` (so the three shares add to 100 %, as the
+paper's do); the interaction is ``100 (S - sum(c)) / S`` with ``S = F(conventional) -
+F(isa)`` the total saving: zero if the functions' savings simply added up.
 
-Nothing is overwritten unless ``force`` is true, and that is checked before any
-simulation runs.
+Files written to ``out_dir``: ``summary.json`` (``table2``, ``table3``, ``paper`` and
+``runs``: every run's full summary) and ``<run>_timeseries.csv`` per run.  Nothing is
+overwritten unless ``force`` is true, and that is checked before any simulation runs.
 """
 from __future__ import annotations
 
@@ -27,21 +32,35 @@ import pandas as pd
 
 from .cycles import load_cycle
 from .errors import InputError
+from .simulation.charge_balance import simulate_charge_balanced
 from .simulation.simulate import simulate
+from .strategies import PaperStrategy
 from .vehicle import load_vehicle
 
-#: Values quoted by the paper (Table 2).
-PAPER = {"table2": {"conventional": {"fuel_kg": 3.143, "mpg": 9.54}}}
+#: Values quoted by the paper (Tables 2 and 3).
+PAPER = {
+    "table2": {"conventional": {"fuel_kg": 3.143, "mpg": 9.54}, "isa": {"fuel_kg": 3.025, "mpg": 9.95},
+               "improvement_pct": 4.29},
+    "table3": {"shutoff_pct": 48.0, "regen_pct": 17.0, "load_point_pct": 35.0, "interaction_pct": None},
+}
 
-#: (row key, vehicle, cycle) of every run, in order.
+CYCLE = "paper-combined"
+
+#: (run key, vehicle, strategy or None for the conventional truck).
 RUNS = (
-    ("conventional", "hmmwv", "paper-combined"),
+    ("conventional", "hmmwv", None),
+    ("isa", "hmmwv-isa", PaperStrategy()),
+    ("no_shutoff", "hmmwv-isa", PaperStrategy(shutoff=False)),
+    ("no_regen", "hmmwv-isa", PaperStrategy(regen=False)),
+    ("no_load_point", "hmmwv-isa", PaperStrategy(load_point=False)),
+    ("isa_functions_off", "hmmwv-isa", PaperStrategy(shutoff=False, regen=False, load_point=False)),
 )
 
-#: Table 2 columns: (summary key, label, format).
-TABLE2_COLUMNS = (
-    ("fuel_kg", "fuel [kg]", "{:.3f}"),
-    ("mpg", "fuel economy [MPG]", "{:.2f}"),
+#: Table 3 rows: (share key, run without that function, label).
+TABLE3 = (
+    ("shutoff_pct", "no_shutoff", "engine shut-off / restart"),
+    ("regen_pct", "no_regen", "brake regeneration"),
+    ("load_point_pct", "no_load_point", "elimination of inefficient engine points"),
 )
 
 DEFAULT_OUT_DIR = "isasim-out"
@@ -61,33 +80,71 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, log=None) -> dict:
     names = ["summary.json"] + [f"{key}_timeseries.csv" for key, _, _ in RUNS]
     check_outputs(out, names, force)
 
+    cycle = load_cycle(CYCLE)
     runs, files = {}, {}
-    for i, (key, vehicle, cycle) in enumerate(RUNS, start=1):
-        log(f"[{i}/{len(RUNS)}] {key} {vehicle} on {cycle} ... ")
+    t_start = time.perf_counter()
+    for i, (key, vehicle, strategy) in enumerate(RUNS, start=1):
+        log(f"[{i}/{len(RUNS)}] {key}: {vehicle} on {CYCLE} ... ")
         start = time.perf_counter()
-        result = simulate(load_vehicle(vehicle), load_cycle(cycle))
-        log(f"{time.perf_counter() - start:.1f} s\n")
+        veh = load_vehicle(vehicle)
+        if strategy is None:
+            result = simulate(veh, cycle)
+        else:
+            result = simulate_charge_balanced(veh, cycle, strategy)
+        log(f"{time.perf_counter() - start:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
         runs[key] = jsonable(result.summary())
         files[f"{key}_timeseries.csv"] = result.to_dataframe()
 
-    report = {
-        "table2": {key: {col: runs[key][col] for col, _, _ in TABLE2_COLUMNS} for key in runs},
-        "paper": PAPER,
-        "runs": runs,
-    }
+    report = {"table2": table2(runs), "table3": table3(runs), "paper": PAPER, "cycle": CYCLE,
+              "wall_time_s": time.perf_counter() - t_start, "runs": runs}
     write_outputs(out, {"summary.json": report, **files}, force)
     return report
 
 
+def table2(runs: dict) -> dict:
+    """Fuel and MPG of both powertrains and the MPG improvement [%] (the paper's Table 2)."""
+    conv, isa = runs["conventional"], runs["isa"]
+    return {"conventional": {"fuel_kg": conv["fuel_kg"], "mpg": conv["mpg"]},
+            "isa": {"fuel_kg": isa["fuel_kg"], "mpg": isa["mpg"]},
+            "improvement_pct": 100.0 * (isa["mpg"] / conv["mpg"] - 1.0)}
+
+
+def table3(runs: dict) -> dict:
+    """Shares of the saving [%] by function, normalised to add to 100 %, and the interaction [%]."""
+    f_isa = runs["isa"]["fuel_kg"]
+    contrib = {key: runs[run]["fuel_kg"] - f_isa for key, run, _ in TABLE3}
+    total = sum(contrib.values())
+    saving = runs["conventional"]["fuel_kg"] - f_isa
+    out = {key: (100.0 * c / total if total else None) for key, c in contrib.items()}
+    out["interaction_pct"] = 100.0 * (saving - total) / saving if saving else None
+    out["contributions_kg"] = contrib
+    out["saving_kg"] = saving
+    return out
+
+
 def table2_rows(report: dict) -> list[list[str]]:
-    """Rows (header first) comparing ours with the paper: quantity, ours, paper, difference."""
-    rows = [["", "ours", "paper", "diff"]]
-    paper = report["paper"]["table2"]
-    for key, ours in report["table2"].items():
-        for col, label, fmt in TABLE2_COLUMNS:
-            mine, ref = ours.get(col), paper.get(key, {}).get(col)
-            diff = f"{100.0 * (mine - ref) / ref:+.1f} %" if mine is not None and ref else "n/a"
-            rows.append([f"{key} {label}", _fmt(fmt, mine), _fmt(fmt, ref), diff])
+    """Rows (header first) of Table 2: ours beside the paper's."""
+    ours, paper = report["table2"], report["paper"]["table2"]
+    rows = [["Table 2", "fuel [kg] ours", "paper", "MPG ours", "paper"]]
+    for key, label in (("conventional", "Conventional HMMWV"), ("isa", "HMMWV with ISA")):
+        if key in ours:
+            rows.append([label, _fmt("{:.3f}", ours[key]["fuel_kg"]), _fmt("{:.3f}", paper[key]["fuel_kg"]),
+                         _fmt("{:.2f}", ours[key]["mpg"]), _fmt("{:.2f}", paper[key]["mpg"])])
+    if "improvement_pct" in ours:
+        rows.append(["Improvement in MPG", "", "", _fmt("{:.2f} %", ours["improvement_pct"]),
+                     _fmt("{:.2f} %", paper["improvement_pct"])])
+    return rows
+
+
+def table3_rows(report: dict) -> list[list[str]]:
+    """Rows (header first) of Table 3: shares of the saving, ours beside the paper's."""
+    ours, paper = report["table3"], report["paper"]["table3"]
+    rows = [["Table 3: saving attributed to", "ours", "paper", "ours [kg]"]]
+    for key, _, label in TABLE3:
+        rows.append([label, _fmt("{:.0f} %", ours[key]), _fmt("{:.0f} %", paper[key]),
+                     _fmt("{:.4f}", ours["contributions_kg"][key])])
+    rows.append(["interaction (not additive)", _fmt("{:+.0f} %", ours["interaction_pct"]), "n/a", ""])
+    rows.append(["total saving", "", "", _fmt("{:.4f}", ours["saving_kg"])])
     return rows
 
 

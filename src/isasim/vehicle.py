@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .components.accessories import AccessoryParams
+from .components.battery import BatteryParams, build_battery
+from .components.isa import IsaParams, build_isa
 from .components.driver import DriverParams
 from .components.driveline import DrivelineParams
 from .components.engine import EngineParams, build_engine_tables
@@ -118,8 +120,40 @@ SCHEMA = {
     },
 }
 
+#: Sections of a hybrid vehicle (an ISA on the crankshaft and a battery pack).
+HYBRID_SCHEMA = {
+    "isa": {
+        "efficiency_map": Field("table", doc="machine efficiency map, long format (signed torque)",
+                                columns=("speed_rad_s", "torque_Nm", "efficiency")),
+        "map_peak_torque_Nm": F(0.1, 1e4, "peak torque of the machine the map comes from [N*m]"),
+        "map_max_speed_rpm": F(100, 1e5, "top speed of the machine the map comes from [rpm]"),
+        "torque_max_Nm": F(1, 5000, "ISA maximum torque, motor and generator [N*m]"),
+        "power_max_kW": F(0.1, 500, "ISA maximum power [kW]"),
+        "speed_max_rpm": F(100, 30000, "ISA top speed [rpm]"),
+        "ratio": F(0.1, 10, "ISA speed / engine speed [-]"),
+        "rotor_inertia_kgm2": F(0, 10, "rotor inertia, added to the crank [kg*m^2]"),
+        "lag_time_constant_s": F(0.001, 5, "first-order torque lag (paper: 0.05 s) [s]"),
+    },
+    "battery": {
+        "module_table": Field("table", doc="module Voc and resistances vs SOC",
+                              columns=("soc", "voc_V", "r_discharge_ohm", "r_charge_ohm")),
+        "modules": Field("int", 1, 1000, "modules in series"),
+        "capacity_Ah": F(0.1, 1000, "module capacity [A*h]"),
+        "terminal_resistance_ohm": F(1e-5, 1, "module terminal resistance R_t [ohm]"),
+        "polarization_time_constant_s": F(0.1, 1e4, "R_int C_p at 50 % SOC [s]"),
+        "incipient_time_constant_s": F(0.01, 1e3, "R_t C_i [s]"),
+        "coulombic_efficiency": F(0.5, 1, "charge acceptance efficiency [-]"),
+        "module_min_voltage_V": F(1, 100, "module voltage floor on discharge [V]"),
+        "module_max_voltage_V": F(1, 100, "module voltage ceiling on charge [V]"),
+        "soc_min": F(0, 1, "lower end of the SOC window [-]"),
+        "soc_max": F(0, 1, "upper end of the SOC window [-]"),
+        "initial_soc": F(0, 1, "SOC at the start of a run (before any charge balancing) [-]"),
+    },
+}
+
 PACKAGED_VEHICLES = {
     "hmmwv": "HMMWV with 6.0 L V8 diesel, torque converter and 4L80-E (the paper's conventional truck)",
+    "hmmwv-isa": "hmmwv + 10 kW crank-mounted ISA and 25-module 12 Ah VRLA pack (the paper's mild hybrid)",
 }
 
 
@@ -139,7 +173,14 @@ class Vehicle:
     driver: DriverParams
     accessories: AccessoryParams
     fuel_density_kg_L: float
+    isa: IsaParams | None = None
+    battery: BatteryParams | None = None
+    initial_soc: float | None = None
     doc: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def is_hybrid(self) -> bool:
+        return self.isa is not None
 
     def modified(self, changes: dict) -> "Vehicle":
         """A copy with ``changes`` (section -> key -> value, as in the file) applied and validated."""
@@ -201,7 +242,8 @@ def _require(cond, source, key, msg):
 
 def from_document(doc: dict, source: str, base_dir) -> Vehicle:
     """Validate a parsed vehicle document and build the component parameters."""
-    vals = validate(doc, SCHEMA, source, base_dir)
+    hybrid = "isa" in doc or "battery" in doc
+    vals = validate(doc, {**SCHEMA, **HYBRID_SCHEMA} if hybrid else SCHEMA, source, base_dir)
     top, b, fu, e, tc, tx, dl, ac, dr = (vals[s] for s in (
         "", "body", "fuel", "engine", "torque_converter", "transmission", "driveline",
         "accessories", "driver"))
@@ -280,11 +322,42 @@ def from_document(doc: dict, source: str, base_dir) -> Vehicle:
         stop_speed_m_s=dr["stop_speed_mph"] * MPH_TO_M_S)
     accessories = AccessoryParams(
         mechanical_W=ac["mechanical_kW"] * 1e3, electrical_W=ac["electrical_kW"] * 1e3,
-        alternator_efficiency=ac["alternator_efficiency"], min_speed_rad_s=300.0 * rpm)
+        alternator_efficiency=ac["alternator_efficiency"], min_speed_rad_s=e["idle_speed_rpm"] * rpm)
+    isa = battery = initial_soc = None
+    if hybrid:
+        isa, battery, initial_soc = _build_hybrid(vals, source)
+        engine = engine._replace(inertia_kgm2=engine.inertia_kgm2 + isa.inertia_kgm2 * isa.ratio**2)
     return Vehicle(
         name=top["name"], description=top.get("description", ""), source=source, values=vals,
         engine=engine, torque_converter=converter, transmission=transmission, driveline=driveline,
-        body=body, driver=driver, accessories=accessories, fuel_density_kg_L=fu["density_kg_L"], doc=doc)
+        body=body, driver=driver, accessories=accessories, fuel_density_kg_L=fu["density_kg_L"],
+        isa=isa, battery=battery, initial_soc=initial_soc, doc=doc)
+
+
+def _build_hybrid(vals, source):
+    """ISA and battery parameters from the [isa] and [battery] sections."""
+    i, bt = vals["isa"], vals["battery"]
+    try:
+        isa = build_isa(i["efficiency_map"], torque_max_Nm=i["torque_max_Nm"], power_max_W=i["power_max_kW"] * 1e3,
+                        speed_max_rpm=i["speed_max_rpm"], ratio=i["ratio"], inertia_kgm2=i["rotor_inertia_kgm2"],
+                        lag_tau_s=i["lag_time_constant_s"], pm8_peak_torque_Nm=i["map_peak_torque_Nm"],
+                        pm8_max_speed_rpm=i["map_max_speed_rpm"])
+    except ValueError as exc:
+        raise InputError(f"{source}: [isa] {exc}") from None
+    _require(bt["soc_min"] < bt["initial_soc"] < bt["soc_max"], source,
+             "[battery] soc_min, initial_soc, soc_max", "must increase in this order")
+    _require(bt["module_min_voltage_V"] < bt["module_max_voltage_V"], source,
+             "[battery] module_min_voltage_V, module_max_voltage_V", "must increase in this order")
+    try:
+        battery = build_battery(
+            bt["module_table"], n_modules=bt["modules"], capacity_Ah=bt["capacity_Ah"],
+            r_terminal_ohm=bt["terminal_resistance_ohm"], tau_polarization_s=bt["polarization_time_constant_s"],
+            tau_incipient_s=bt["incipient_time_constant_s"], coulombic_efficiency=bt["coulombic_efficiency"],
+            v_min=bt["module_min_voltage_V"], v_max=bt["module_max_voltage_V"], soc_min=bt["soc_min"],
+            soc_max=bt["soc_max"])
+    except ValueError as exc:
+        raise InputError(f"{source}: [battery] {exc}") from None
+    return isa, battery, bt["initial_soc"]
 
 
 def list_vehicles():

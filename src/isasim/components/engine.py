@@ -216,3 +216,55 @@ def bsfc_g_kWh(p, speed, torque):
         return np.nan
     m_f = fuel_for_torque(p, speed, torque)
     return fuel_flow(p, speed, m_f) * 1e3 / (speed * torque / 3.6e6)
+
+
+@jit
+def fuel_for_torque_jit(p, speed, torque):
+    """Compiled table inverse: fuel per cylinder per cycle [kg] for brake ``torque`` at ``speed``.
+
+    Clamped to [0, table maximum]; the same exact inverse as :func:`fuel_for_torque`.
+    """
+    ax = p.speed_axis_rad_s
+    n = ax.shape[0]
+    if speed <= ax[0]:
+        i, a = 0, 0.0
+    elif speed >= ax[n - 1]:
+        i, a = n - 2, 1.0
+    else:
+        i = 0
+        hi = n - 1
+        while hi - i > 1:
+            mid = (i + hi) >> 1
+            if ax[mid] <= speed:
+                i = mid
+            else:
+                hi = mid
+        a = (speed - ax[i]) / (ax[i + 1] - ax[i])
+    tab = p.torque_table_Nm
+    fx = p.fuel_axis_kg
+    m = fx.shape[0]
+    t0 = (1.0 - a) * tab[i, 0] + a * tab[i + 1, 0]
+    if torque <= t0:
+        return 0.0
+    t_top = (1.0 - a) * tab[i, m - 1] + a * tab[i + 1, m - 1]
+    if torque >= t_top:
+        return fx[m - 1]
+    lo = 0
+    hi = m - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if (1.0 - a) * tab[i, mid] + a * tab[i + 1, mid] <= torque:
+            lo = mid
+        else:
+            hi = mid
+    tl = (1.0 - a) * tab[i, lo] + a * tab[i + 1, lo]
+    th = (1.0 - a) * tab[i, hi] + a * tab[i + 1, hi]
+    return fx[lo] + (torque - tl) / (th - tl) * (fx[hi] - fx[lo])
+
+
+@jit
+def bsfc_jit(p, speed, torque):
+    """Compiled BSFC [g/kWh] at a steady point; +inf where the brake power is not positive."""
+    if torque <= 0.0 or speed <= 0.0:
+        return np.inf
+    return fuel_flow(p, speed, fuel_for_torque_jit(p, speed, torque)) * 3.6e9 / (speed * torque)

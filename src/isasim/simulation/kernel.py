@@ -4,29 +4,39 @@ Contract
 --------
 1. One explicit fixed step ``dt`` for every continuous state: engine speed
    ``omega_e``, vehicle speed ``v``, boost ``b``, idle-governor integral, driver
-   integral, heave compression ``delta`` and its rate.  Discrete states: gear,
-   time in gear, lock-up (locked/open) and its engagement timer.
+   integral, heave compression and its rate, ISA torque (first-order lag), battery
+   SOC and its two RC voltages.  Discrete states: gear, time in gear, lock-up
+   (locked/open) and its timer, engine state (off / cranking / running), and the
+   strategy's held decision.
 2. Each step, in signal-flow order: schedule -> driver -> gearbox controller (shift,
-   lock-up) -> fuel-injection controller -> torques -> accelerations -> state update.
-   Torques are evaluated at the start of the step (explicit Euler); the vehicle and
-   crank speeds are then advanced, the heave state by semi-implicit Euler.
-3. Energy bookkeeping: every power flow is integrated as torque x (mid-step speed)
-   x dt, which makes the discrete energy balance of each rigid body exact: the audit
-   closes to rounding unless a flow is missing.  Instantaneous events (shift,
+   lock-up) -> power management (every ``decide_every`` steps: ISA torque command,
+   engine on/off) -> fuel-injection controller -> torques -> accelerations -> state
+   update.  Torques are evaluated at the start of the step (explicit Euler); the
+   vehicle and crank speeds are then advanced, the heave state by semi-implicit
+   Euler, the ISA lag and the battery RC branches by their exact exponential update.
+3. Energy bookkeeping: every mechanical power flow is integrated as torque x mid-step
+   speed x dt, which makes the discrete energy balance of each rigid body exact; the
+   audit closes to rounding unless a flow is missing.  Instantaneous events (shift,
    lock-up engagement) are inelastic impacts whose kinetic-energy loss is booked.
-4. Outputs: a row of ``OUT_COLUMNS`` every ``record_every`` steps, the energy totals
-   ``ENERGY_KEYS`` and the final state.
+   Electrical flows are integrated at the step's power.
+4. Outputs: a row of ``OUT_COLUMNS`` every ``record_every`` steps, the totals
+   ``ENERGY_KEYS`` and the final state ``STATE_KEYS``.
+5. The strategy is a compiled function passed in (``decide``) with its parameter
+   tuple (``sp``); the loop knows nothing else about it (see ``isasim.strategies``).
 """
 import numpy as np
 
 from .._jit import jit
 from ..interp import interp1
-from ..components.engine import brake_torque, fuel_flow, fuel_command, boost_rate
+from ..components.engine import (brake_torque, fuel_flow, fuel_command, boost_rate, full_load_fuel,
+                                 fuel_for_torque_jit)
 from ..components.torque_converter import fluid_torques
 from ..components.transmission import shift_decision, lockup_command
 from ..components.vehicle_body import aero_force, grade_force, heave_accel
 from ..components.accessories import accessory_torque
 from ..components.driver import pedals
+from ..components import isa as isa_m
+from ..components import battery as bat_m
 
 OUT_COLUMNS = (
     "time_s", "schedule_speed_m_s", "speed_m_s", "gear", "accelerator", "brake_pedal",
@@ -36,16 +46,27 @@ OUT_COLUMNS = (
     "converter_loss_W", "clutch_loss_W", "gearbox_loss_W", "driveline_loss_W",
     "aero_power_W", "rolling_power_W", "grade_power_W", "friction_brake_power_W",
     "wheel_power_W", "normal_load_N", "grade_rad",
+    "driver_torque_request_Nm", "driver_power_request_W", "isa_torque_Nm", "isa_power_W",
+    "isa_electrical_power_W", "soc", "battery_voltage_V", "battery_current_A", "engine_state",
+    "pm_mode",
 )
 ENERGY_KEYS = (   # order = index into the kernel's ``energy`` array
     "fuel_J", "engine_brake_work_J", "accessory_J", "converter_loss_J", "clutch_loss_J",
     "gearbox_loss_J", "driveline_loss_J", "aero_J", "rolling_J", "friction_brake_J",
     "grade_work_J", "shift_loss_J", "heave_damper_J", "heave_gravity_work_J",
     "fuel_kg", "distance_m",
+    "isa_work_J", "isa_motor_work_J", "isa_generator_work_J", "regen_work_J", "isa_loss_J",
+    "battery_terminal_J", "electrical_accessory_J", "battery_heat_J", "battery_coulombic_J",
+    "engine_off_time_s", "engine_starts", "soc_min", "soc_max", "chemical_drawn_J",
 )
 STATE_KEYS = ("speed_m_s", "engine_speed_rad_s", "gear", "lockup", "heave_m", "heave_rate_m_s",
-              "time_s")
+              "time_s", "soc", "v_polarization_V", "v_incipient_V", "isa_torque_Nm")
 N_OUT = len(OUT_COLUMNS)
+ENGINE_OFF, ENGINE_CRANKING, ENGINE_RUNNING = 0, 1, 2
+FIRE_FRACTION = 0.3          # fuel is admitted above this fraction of idle speed (210 rpm) while cranking
+RUN_FRACTION = 0.9           # cranking ends at this fraction of idle speed
+STOPPED_RAD_S = 5.0          # an unfuelled engine below this speed stops
+REGEN_MIN_SPEED_M_S = 0.5    # below this the brake request is holding, not slowing
 
 
 @jit
@@ -58,8 +79,9 @@ def equivalent_masses(pb, pdl, ptc, ratio):
 
 
 @jit
-def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, record_every,
-        v0, omega0, gear0, test_mode, test_accel, test_brake):
+def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, decide, sp, decide_every,
+        cyc_t, cyc_v, cyc_grade, dt, n_steps, record_every, v0, omega0, gear0, soc0,
+        test_mode, test_accel, test_brake):
     """Integrate ``n_steps`` steps.  ``test_mode``: 0 driver in the loop; 1 fixed pedals
     (``test_accel``, ``test_brake``, no shifts); 2 neutral coast (no drive torque, no pedals)."""
     n_rec = (n_steps + record_every - 1) // record_every
@@ -82,6 +104,17 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
     grade0 = interp1(t0, cyc_t, cyc_grade)
     delta = pb.mass_kg * 9.80665 * np.cos(grade0) / pb.heave_stiffness_N_m
     delta_dot = 0.0
+    # hybrid states
+    soc = soc0
+    v_p = 0.0
+    v_i = 0.0
+    t_isa = 0.0
+    t_isa_cmd = 0.0
+    engine_on_cmd = True
+    mode = 0
+    engine_state = ENGINE_RUNNING if omega0 > 0.0 else ENGINE_OFF
+    energy[27] = soc0
+    energy[28] = soc0
 
     for k in range(n_steps):
         t = t0 + k * dt
@@ -105,6 +138,8 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
         else:
             drv_int += integ * (v_ref - v) * dt
         braking = brake > 0.0
+        standstill = v_ref <= 0.0 and v < pd.stop_speed_m_s and braking
+        wants_to_move = v_la > 0.0
 
         # ---- gearbox controller: shift (inelastic clutch engagement), lock-up command
         new_gear = shift_decision(ptx, gear, v, accel, t_gear) if test_mode == 0 else gear
@@ -131,19 +166,85 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
         eta_g = ptx.efficiency[gear]
         w_t = g_all * v / r
 
-        # ---- engine: fuel-injection controller and torque table
-        m_f, m_full = fuel_command(pe, accel, w_e, boost, idle_int)
+        # ---- driver's torque request and the engine's present capability
+        m_full = full_load_fuel(pe, w_e)
+        t_driver = brake_torque(pe, w_e, accel * m_full)
+        t_full = brake_torque(pe, w_e, m_full * (pe.boost_na_fraction + (1.0 - pe.boost_na_fraction) * boost))
+        f_brake_req = brake * pdl.brake_force_max_N
+
+        # ---- ISA limits (eqs. 4, 5: machine curve and battery power limits at the present SOC)
+        w_isa = 0.0
+        t_crank_max = 0.0
+        t_mot_max = 0.0
+        t_gen_max = 0.0
+        t_sustain = 0.0
+        if has_isa:
+            w_isa = isa_m.isa_speed(pi, w_e)
+            p_dis, p_chg = bat_m.windowed_power_limits_W(pbat, soc, v_p, v_i)
+            p_dis_raw = bat_m.discharge_power_limit_W(pbat, soc, v_p, v_i)
+            t_mot_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis - elec_on_battery_W)) * pi.ratio
+            t_gen_max = isa_m.generator_torque_limit(pi, w_isa, p_chg + elec_on_battery_W) * pi.ratio
+            t_crank_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis_raw - elec_on_battery_W)) * pi.ratio
+            if w_e > 1.0:
+                t_sustain = min(t_gen_max, 1.15 * elec_on_battery_W / (0.8 * w_e))
+
+        # ---- power management at its decision rate
+        if k % decide_every == 0:
+            t_brake_crank = 0.0
+            if braking and v > REGEN_MIN_SPEED_M_S:
+                t_brake_crank = f_brake_req * r * eta_g * eta_fd / g_all
+            t_isa_cmd, engine_on_cmd, mode = decide(
+                sp, pe, soc, w_e, t_driver, t_full, t_mot_max, t_gen_max, braking, t_brake_crank,
+                standstill, wants_to_move, engine_state == ENGINE_RUNNING, t_sustain)
+
+        # ---- engine state: off / cranking by the ISA / running
+        if engine_state == ENGINE_RUNNING and not engine_on_cmd:
+            engine_state = ENGINE_OFF
+        elif engine_state == ENGINE_OFF and engine_on_cmd and has_isa:
+            engine_state = ENGINE_CRANKING
+            energy[26] += 1.0
+        elif engine_state == ENGINE_CRANKING and w_e >= RUN_FRACTION * pe.idle_speed_rad_s:
+            engine_state = ENGINE_RUNNING
+
+        # ---- ISA torque: command through the first-order lag, inside the present limits
+        if has_isa:
+            cmd = t_isa_cmd
+            if engine_state == ENGINE_CRANKING:
+                cmd = t_crank_max
+            elif engine_state == ENGINE_OFF:
+                cmd = 0.0
+            t_isa = isa_m.lag_step(pi, t_isa, cmd, dt)
+            top = t_crank_max if engine_state == ENGINE_CRANKING else t_mot_max
+            if t_isa > top:
+                t_isa = top
+            if t_isa < -t_gen_max:
+                t_isa = -t_gen_max
+
+        # ---- engine: the power management sets the engine torque T_drv - T_ISA in traction
+        if engine_state == ENGINE_OFF or (engine_state == ENGINE_CRANKING
+                                          and w_e < FIRE_FRACTION * pe.idle_speed_rad_s):
+            m_f = 0.0
+            idle_int = 0.0
+        else:
+            demand = accel
+            if has_isa and not braking and engine_state == ENGINE_RUNNING and m_full > 0.0:
+                demand = min(1.0, fuel_for_torque_jit(pe, w_e, t_driver - t_isa) / m_full)
+            m_f, m_full = fuel_command(pe, demand, w_e, boost, idle_int)
         t_eng = brake_torque(pe, w_e, m_f)
         mdot = fuel_flow(pe, w_e, m_f)
         t_acc = accessory_torque(pa, w_e)
-        t_src = t_eng - t_acc
+        t_src = t_eng - t_acc + t_isa
+
+        # ---- brakes: the ISA's regenerative torque first, friction for the rest
+        f_brake = f_brake_req
+        if t_isa < 0.0 and braking:
+            f_brake = max(0.0, f_brake_req + t_isa * g_all / (eta_g * eta_fd * r))
 
         # ---- resistive forces (static at standstill: resolved by the clamp below)
         f_aero = aero_force(pb, v)
         w_out = i_fd * v / r  # gearbox output speed
         spin = pdl.spin_loss_Nm * min(1.0, w_out) + pdl.spin_loss_Nm_per_rad_s * w_out
         f_spin = spin * i_fd / r
-        f_brake = brake * pdl.brake_force_max_N
         f_res = f_aero + f_roll_max + f_grade + f_spin
 
         t_p = 0.0
@@ -212,6 +313,8 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
                 locked = False
         if w_e_new < 0.0:
             w_e_new = 0.0
+        if engine_state == ENGINE_OFF and w_e_new < STOPPED_RAD_S and not locked:
+            w_e_new = 0.0             # a stopped engine stays stopped (static friction)
 
         # ---- energy bookkeeping with mid-step speeds
         v_mid = 0.5 * (v + v_new)
@@ -242,6 +345,40 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
         energy[14] += mdot * dt
         energy[15] += v_mid * dt
 
+        # ---- ISA electrical side and battery (eq. 6; exact RC update)
+        p_isa_mech = t_isa * we_mid
+        p_isa_elec = 0.0
+        i_bat = 0.0
+        e_term = 0.0
+        if has_isa:
+            p_isa_elec = isa_m.electrical_power_W(pi, t_isa / pi.ratio, pi.ratio * we_mid)
+            e_term = bat_m.terminal_voltage(pbat, soc, v_p, v_i)
+            i_bat = (p_isa_elec + elec_on_battery_W) / e_term
+            heat = bat_m.branch_loss_power_W(pbat, soc, v_p, v_i, i_bat)
+            coul = bat_m.coulombic_loss_power_W(pbat, soc, i_bat)
+            soc_new, v_p, v_i = bat_m.step(pbat, soc, v_p, v_i, i_bat, dt)
+            voc_mid = bat_m.open_circuit_voltage(pbat, 0.5 * (soc + soc_new))
+            energy[29] += (soc - soc_new) * 3600.0 * pbat.capacity_Ah * pbat.n_modules * voc_mid
+            soc = soc_new
+            energy[16] += p_isa_mech * dt
+            if p_isa_mech > 0.0:
+                energy[17] += p_isa_mech * dt
+            else:
+                energy[18] -= p_isa_mech * dt
+                if braking:
+                    energy[19] -= p_isa_mech * dt
+            energy[20] += (p_isa_elec - p_isa_mech) * dt
+            energy[21] += e_term * i_bat * dt
+            energy[22] += elec_on_battery_W * dt
+            energy[23] += heat * dt
+            energy[24] += coul * dt
+            if soc < energy[27]:
+                energy[27] = soc
+            if soc > energy[28]:
+                energy[28] = soc
+        if engine_state == ENGINE_OFF:
+            energy[25] += dt
+
         # ---- lock-up engagement when the slip closes (inelastic, loss booked to the clutch)
         if (not locked) and lock_cmd and w_e_new > 0.0:
             s0 = w_e - w_t
@@ -265,7 +402,7 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
         # ---- other states
         boost += boost_rate(pe, m_f, m_full, boost) * dt
         boost = min(1.0, max(0.0, boost))
-        if w_e < pe.cutoff_speed_rad_s:
+        if engine_state != ENGINE_OFF and w_e < pe.cutoff_speed_rad_s:
             idle_int += (pe.idle_speed_rad_s - w_e) * dt
             if idle_int < 0.0:
                 idle_int = 0.0
@@ -301,11 +438,21 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, cyc_t, cyc_v, cyc_grade, dt, n_steps, rec
             out[row, 26] = f_x * v_mid
             out[row, 27] = normal
             out[row, 28] = grade
+            out[row, 29] = t_driver
+            out[row, 30] = t_driver * w_e
+            out[row, 31] = t_isa
+            out[row, 32] = p_isa_mech
+            out[row, 33] = p_isa_elec
+            out[row, 34] = soc
+            out[row, 35] = e_term
+            out[row, 36] = i_bat
+            out[row, 37] = engine_state
+            out[row, 38] = mode
 
         v = v_new
         w_e = w_e_new
         t_gear += dt
 
     state = np.array([v, w_e, float(gear), 1.0 if locked else 0.0, delta, delta_dot,
-                      t0 + n_steps * dt])
+                      t0 + n_steps * dt, soc, v_p, v_i, t_isa])
     return out, energy, state

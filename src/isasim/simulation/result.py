@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ..components.battery import capacitor_energy_J, stored_energy_J
 from ..units import G_ACCEL, L_PER_US_GALLON, M_PER_MILE, MPH_TO_M_S
 
 
@@ -43,6 +44,7 @@ class Result:
     initial_state: dict
     final_state: dict
     meta: dict = field(default_factory=dict)
+    vehicle: object = field(default=None, repr=False)
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per output sample; SI columns with units in their names."""
@@ -63,6 +65,18 @@ class Result:
         d_pot = e["grade_work_J"] + (self.final_state["heave_energy_J"] - self.initial_state["heave_energy_J"]) \
             - e["heave_gravity_work_J"]
         engine_loss = e["fuel_J"] - e["engine_brake_work_J"]
+        hybrid = {}
+        if self.meta.get("hybrid"):
+            bat = self.vehicle.battery
+            i0, f0 = self.initial_state, self.final_state
+            caps = capacitor_energy_J(bat, f0["v_polarization_V"], f0["v_incipient_V"]) \
+                - capacitor_energy_J(bat, i0["v_polarization_V"], i0["v_incipient_V"])
+            hybrid = {
+                "isa_loss_J": e["isa_loss_J"],
+                "battery_loss_J": e["battery_heat_J"] + e["battery_coulombic_J"] + caps,
+                "electrical_accessory_J": e["electrical_accessory_J"],
+                "battery_stored_change_J": stored_energy_J(bat, i0["soc"], f0["soc"]),
+            }
         sinks = {
             "engine_loss_J": engine_loss,
             "accessory_J": e["accessory_J"],
@@ -77,6 +91,7 @@ class Result:
             "heave_damper_J": e["heave_damper_J"],
             "kinetic_change_J": d_kin,
             "potential_change_J": d_pot,
+            **hybrid,
         }
         total = sum(sinks.values())
         fuel = e["fuel_J"]
@@ -108,8 +123,8 @@ class Result:
             "energy_audit_rel_error": audit["rel_error"],
             "trace_rms_error_mph": rms,
             "trace_time_outside_2mph_s": outside,
-            "soc_initial": None,
-            "soc_final": None,
+            "soc_initial": self.initial_state["soc"] if self.meta.get("hybrid") else None,
+            "soc_final": self.final_state["soc"] if self.meta.get("hybrid") else None,
             "wall_time_s": self.meta["wall_time_s"],
             "time_step_s": self.meta["dt_s"],
             "fuel_energy_MJ": e["fuel_J"] / 1e6,
@@ -118,10 +133,28 @@ class Result:
             "time_stopped_s": float(np.sum(np.asarray(s["speed_m_s"]) < 0.05) * self.meta["sample_dt_s"]),
             "shifts": int(np.count_nonzero(np.diff(np.asarray(s["gear"])))),
         }
+        if self.meta.get("hybrid"):
+            out.update(self._hybrid_summary())
         for k, val in audit.items():
             if k.endswith("_J"):
                 out["audit_" + k[:-2] + "_MJ"] = val / 1e6
         return {k: _plain(v) for k, v in out.items()}
+
+
+    def _hybrid_summary(self) -> dict:
+        e = self.energy_J
+        return {
+            "isa_motor_energy_kJ": e["isa_motor_work_J"] / 1e3,
+            "isa_generator_energy_kJ": e["isa_generator_work_J"] / 1e3,
+            "regen_energy_kJ": e["regen_work_J"] / 1e3,
+            "friction_brake_energy_kJ": e["friction_brake_J"] / 1e3,
+            "engine_off_time_s": e["engine_off_time_s"],
+            "engine_starts": int(round(e["engine_starts"])),
+            "soc_min": e["soc_min"],
+            "soc_max": e["soc_max"],
+            "charge_balance": self.meta.get("charge_balance"),
+            "strategy": self.meta.get("strategy", {}).get("strategy"),
+        }
 
 
 def _plain(value):

@@ -1,0 +1,300 @@
+"""Lead-acid battery pack: two RC circuits in series per module, coulomb-counted SOC.
+
+Model (paper, section "BATTERY MODEL", Fig. 5)
+-----------------------------------------------
+A pack of ``n`` identical 12 Ah VRLA modules (ADVISOR ESS_PB12, Hawker Genesis) in
+series; every module carries the pack current ``i`` and has the same state, so the
+states below are per module.  Per module::
+
+    e      = Voc(SOC) - v_p - v_i                          terminal voltage [V]
+    dv_p/dt = i / C_p - v_p / (R_int(SOC, sign i) C_p)      polarization branch R_int || C_p
+    dv_i/dt = i / C_i - v_i / (R_t C_i)                     incipient branch   R_t  || C_i
+    dSOC/dt = -i_eff / (3600 Q_Ah),  i_eff = i (i > 0),  eta_c * i (i < 0)
+
+``Voc`` and ``R_int`` are functions of SOC (``R_int`` also of the current's sign);
+``R_t``, ``C_p``, ``C_i`` are constant (paper).  The steady (DC) resistance
+``R_int + R_t`` is ADVISOR's total resistance (``ess_r_dis`` for discharge,
+``ess_r_chg`` for charge), so ``R_int(SOC) = R_advisor(SOC) - R_t``.  Three states:
+``SOC``, ``v_p``, ``v_i`` (paper: "three-order dynamics").  Pack voltage = ``n e``.
+
+Both resistors sit in RC branches, so ``e`` does not depend on ``i`` at the same
+instant: the loop can compute ``i = P / (n e)`` directly from a power demand.
+
+Integration over a step ``dt`` at constant current uses the exact solution of each
+RC branch, ``v(t+dt) = v e^{-dt/tau} + i R (1 - e^{-dt/tau})`` with ``tau = R C``
+(unconditionally stable, exact for any dt while R is constant; ``R_int`` is taken at
+the SOC at the start of the step), and SOC by the exact coulomb count.  SOC is not
+clamped: keeping it inside [0, 1] is the job of the power limits and management.
+
+Power limits (paper Figs. 3, 4, "data from ADVISOR"): ADVISOR's rule with the steady
+resistance and the module voltage limits ``V_min`` (discharge) / ``V_max`` (charge)::
+
+    P_dis = n V_min (E - V_min) / R_dis,     P_chg = n V_max (V_max - E) / R_chg,
+
+with ``E = Voc - v_p - v_i`` the present (polarised) module voltage (``= Voc`` at
+rest), clamped at >= 0.  These are the terminal powers that bring the module to its
+voltage limit in the steady state.  They are physical limits and hold at any SOC;
+the 35-85 % SOC window of the power management is stored in the parameters and
+applied by :func:`windowed_power_limits_W` (not by the plain limit functions, so the
+ISA can still crank the engine at low SOC).
+
+Defaults and why (the paper gives no values for ``R_t``, ``C_p``, ``C_i``)
+-------------------------------------------------------------------------
+* ``R_t = 0.008 ohm`` per module: about a third of ADVISOR's 23-28 mOhm mid-SOC
+  resistance, the fast (ohmic + charge-transfer) share of a 12 V VRLA module's DC
+  resistance; it must stay below the smallest table resistance (23 mOhm).
+* ``tau_p = 30 s``: polarization (diffusion) relaxation of lead-acid cells is tens
+  of seconds; ``C_p = tau_p / R_int,dis(SOC = 0.5)`` (about 1800 F).
+* ``tau_i = 1 s``: the incipient (double-layer / charge-transfer) transient is about
+  a second; ``C_i = tau_i / R_t`` (125 F).
+* ``eta_c = 0.9``: ADVISOR ``ess_coulombic_eff`` (charge only; discharge counts 1:1).
+* ``V_min = 9.5 V``, ``V_max = 16.5 V`` per module: ADVISOR ``ess_min_volts`` /
+  ``ess_max_volts``.  ``Q = 12 Ah``, ``n = 25``: ADVISOR defaults (300 V nominal).
+Caveat: ADVISOR's resistances come from ~10 s pulse tests; treating them as the
+steady resistance with ``tau_p = 30 s`` makes the 10 s pulse resistance of this model
+smaller (about 13 mOhm at mid SOC).  Documented, not tuned.
+
+Sign conventions: ``i`` is the pack current [A], positive out of the battery
+(discharge), negative when charging; powers at the terminals positive out.  Limit
+functions return positive magnitudes [W].  Units: V, A, ohm, F, s, W, J; SOC in 0-1.
+"""
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import jit
+from ..interp import as_axis, interp1
+
+SECONDS_PER_HOUR = 3600.0
+
+
+class BatteryParams(NamedTuple):
+    soc_axis: np.ndarray             # SOC breakpoints [-]
+    voc_V: np.ndarray                # module open-circuit voltage at soc_axis [V]
+    r_int_discharge_ohm: np.ndarray  # module R_int for i > 0 (ADVISOR R_dis - R_t) [ohm]
+    r_int_charge_ohm: np.ndarray     # module R_int for i < 0 (ADVISOR R_chg - R_t) [ohm]
+    r_terminal_ohm: float            # module R_t (incipient branch) [ohm]
+    c_polarization_F: float          # module C_p [F]
+    c_incipient_F: float             # module C_i [F]
+    capacity_Ah: float               # module (= pack) capacity [A*h]
+    coulombic_efficiency: float      # eta_c on charge [-]
+    n_modules: float                 # modules in series [-]
+    v_min_module_V: float            # discharge voltage limit per module [V]
+    v_max_module_V: float            # charge voltage limit per module [V]
+    soc_min: float                   # power-management window, lower end [-]
+    soc_max: float                   # power-management window, upper end [-]
+
+
+def build_battery(table, n_modules=25, capacity_Ah=12.0, r_terminal_ohm=0.008,
+                  tau_polarization_s=30.0, tau_incipient_s=1.0, coulombic_efficiency=0.9,
+                  v_min=9.5, v_max=16.5, soc_min=0.35, soc_max=0.85) -> BatteryParams:
+    """Battery parameters from a per-module table and the constant RC parameters.
+
+    Parameters
+    ----------
+    table : dict[str, np.ndarray]
+        Columns ``soc`` [-], ``voc_V`` [V], ``r_discharge_ohm``, ``r_charge_ohm``
+        [ohm] per module (ADVISOR's total steady resistances), e.g. the packaged
+        ``battery_advisor_pb12_module.csv``.
+    n_modules : modules in series [-].
+    capacity_Ah : module capacity [A*h].
+    r_terminal_ohm : R_t per module [ohm]; must be below every table resistance.
+    tau_polarization_s : R_int C_p at SOC 0.5 on discharge [s].
+    tau_incipient_s : R_t C_i [s].
+    coulombic_efficiency : charge efficiency eta_c in (0, 1].
+    v_min, v_max : module voltage limits [V].
+    soc_min, soc_max : the power management's SOC window [-].
+
+    Raises
+    ------
+    ValueError
+        On an invalid table or parameter, in particular ``R_t`` not below the
+        smallest table resistance (``R_int`` would be <= 0).
+    """
+    soc = as_axis(table["soc"], "battery table soc")
+    voc = np.ascontiguousarray(table["voc_V"], dtype=np.float64)
+    r_dis = np.ascontiguousarray(table["r_discharge_ohm"], dtype=np.float64)
+    r_chg = np.ascontiguousarray(table["r_charge_ohm"], dtype=np.float64)
+    for name, arr in (("voc_V", voc), ("r_discharge_ohm", r_dis), ("r_charge_ohm", r_chg)):
+        if arr.shape != soc.shape:
+            raise ValueError(f"battery table {name}: needs one value per soc point ({soc.size})")
+        if not np.all(arr > 0.0):
+            raise ValueError(f"battery table {name}: values must be positive")
+    r_min = float(min(r_dis.min(), r_chg.min()))
+    if not 0.0 < r_terminal_ohm < r_min:
+        raise ValueError(f"r_terminal_ohm = {r_terminal_ohm}: must be in (0, {r_min}) ohm, "
+                         "below the smallest table resistance (R_int = R_table - R_t > 0)")
+    for name, v in (("n_modules", n_modules), ("capacity_Ah", capacity_Ah),
+                    ("tau_polarization_s", tau_polarization_s), ("tau_incipient_s", tau_incipient_s),
+                    ("v_min", v_min)):
+        if not v > 0.0:
+            raise ValueError(f"{name} = {v}: must be positive")
+    if not 0.0 < coulombic_efficiency <= 1.0:
+        raise ValueError(f"coulombic_efficiency = {coulombic_efficiency}: must be in (0, 1]")
+    if not v_min < v_max:
+        raise ValueError(f"v_min = {v_min} V must be below v_max = {v_max} V")
+    if not 0.0 <= soc_min < soc_max <= 1.0:
+        raise ValueError(f"soc window [{soc_min}, {soc_max}]: need 0 <= soc_min < soc_max <= 1")
+    r_int_dis = r_dis - r_terminal_ohm
+    r_int_chg = r_chg - r_terminal_ohm
+    return BatteryParams(
+        soc_axis=soc, voc_V=voc, r_int_discharge_ohm=r_int_dis, r_int_charge_ohm=r_int_chg,
+        r_terminal_ohm=float(r_terminal_ohm),
+        c_polarization_F=float(tau_polarization_s / np.interp(0.5, soc, r_int_dis)),
+        c_incipient_F=float(tau_incipient_s / r_terminal_ohm),
+        capacity_Ah=float(capacity_Ah), coulombic_efficiency=float(coulombic_efficiency),
+        n_modules=float(n_modules), v_min_module_V=float(v_min), v_max_module_V=float(v_max),
+        soc_min=float(soc_min), soc_max=float(soc_max))
+
+
+# ----------------------------------------------------------------------------------
+# Equations used by the loop (compiled)
+# ----------------------------------------------------------------------------------
+@jit
+def open_circuit_voltage(p, soc):
+    """Module open-circuit voltage Voc(SOC) [V]."""
+    return interp1(soc, p.soc_axis, p.voc_V)
+
+
+@jit
+def internal_resistance(p, soc, current_A):
+    """Module polarization resistance R_int [ohm]: discharge branch for i >= 0, charge for i < 0."""
+    if current_A < 0.0:
+        return interp1(soc, p.soc_axis, p.r_int_charge_ohm)
+    return interp1(soc, p.soc_axis, p.r_int_discharge_ohm)
+
+
+@jit
+def terminal_voltage(p, soc, v_p, v_i):
+    """Pack terminal voltage n (Voc - v_p - v_i) [V] (independent of the present current)."""
+    return p.n_modules * (open_circuit_voltage(p, soc) - v_p - v_i)
+
+
+@jit
+def step(p, soc, v_p, v_i, current_A, dt):
+    """Advance ``(soc, v_p, v_i)`` over ``dt`` [s] at constant pack current ``current_A`` [A].
+
+    Exact RC solution per branch (``R_int`` at the start-of-step SOC; for zero
+    current the branch relaxes through the R_int of the sign of ``v_p``) and exact
+    coulomb count with the coulombic efficiency on charge only.
+    """
+    sign_ref = current_A if current_A != 0.0 else v_p
+    r_int = internal_resistance(p, soc, sign_ref)
+    a_p = np.exp(-dt / (r_int * p.c_polarization_F))
+    a_i = np.exp(-dt / (p.r_terminal_ohm * p.c_incipient_F))
+    v_p_new = v_p * a_p + current_A * r_int * (1.0 - a_p)
+    v_i_new = v_i * a_i + current_A * p.r_terminal_ohm * (1.0 - a_i)
+    i_eff = current_A if current_A > 0.0 else p.coulombic_efficiency * current_A
+    soc_new = soc - i_eff * dt / (SECONDS_PER_HOUR * p.capacity_Ah)
+    return soc_new, v_p_new, v_i_new
+
+
+@jit
+def discharge_power_limit_W(p, soc, v_p, v_i):
+    """Largest pack discharge power [W] at the terminals keeping the module voltage >= V_min.
+
+    ``n V_min (E - V_min) / R_dis`` with ``E = Voc - v_p - v_i`` and the steady
+    resistance ``R_dis = R_int,dis + R_t``; >= 0.
+    """
+    e = open_circuit_voltage(p, soc) - v_p - v_i
+    r = interp1(soc, p.soc_axis, p.r_int_discharge_ohm) + p.r_terminal_ohm
+    pw = p.v_min_module_V * (e - p.v_min_module_V) / r
+    return p.n_modules * pw if pw > 0.0 else 0.0
+
+
+@jit
+def charge_power_limit_W(p, soc, v_p, v_i):
+    """Largest pack charge power [W] (positive) at the terminals keeping the module voltage <= V_max.
+
+    ``n V_max (V_max - E) / R_chg`` with ``E = Voc - v_p - v_i`` and the steady
+    resistance ``R_chg = R_int,chg + R_t``; >= 0.
+    """
+    e = open_circuit_voltage(p, soc) - v_p - v_i
+    r = interp1(soc, p.soc_axis, p.r_int_charge_ohm) + p.r_terminal_ohm
+    pw = p.v_max_module_V * (p.v_max_module_V - e) / r
+    return p.n_modules * pw if pw > 0.0 else 0.0
+
+
+@jit
+def windowed_power_limits_W(p, soc, v_p, v_i):
+    """``(P_dis, P_chg)`` [W] with the SOC window applied: discharge 0 at SOC <= soc_min,
+    charge 0 at SOC >= soc_max, otherwise the voltage limits above."""
+    p_dis = 0.0 if soc <= p.soc_min else discharge_power_limit_W(p, soc, v_p, v_i)
+    p_chg = 0.0 if soc >= p.soc_max else charge_power_limit_W(p, soc, v_p, v_i)
+    return p_dis, p_chg
+
+
+@jit
+def branch_loss_power_W(p, soc, v_p, v_i, current_A):
+    """Pack resistor heat [W] with the R_int that :func:`step` uses for ``current_A``.
+
+    ``n (v_p^2 / R_int(SOC, sign i) + v_i^2 / R_t)``; for ``i = 0`` the sign of ``v_p``
+    picks R_int, as in :func:`step`.  This is the heat that closes the energy books
+    exactly (see :func:`coulombic_loss_power_W`), also while ``i`` and ``v_p`` have
+    opposite signs just after the current reverses.
+    """
+    sign_ref = current_A if current_A != 0.0 else v_p
+    r_int = internal_resistance(p, soc, sign_ref)
+    return p.n_modules * (v_p * v_p / r_int + v_i * v_i / p.r_terminal_ohm)
+
+
+@jit
+def loss_power_W(p, soc, v_p, v_i):
+    """Pack resistor heat n (v_p^2 / R_int + v_i^2 / R_t) [W], R_int of the sign of v_p.
+
+    Needs no current; equal to :func:`branch_loss_power_W` whenever ``i`` and ``v_p``
+    have the same sign (or ``i = 0``).  Just after a current reversal it uses the
+    other branch resistance, so an energy audit should use ``branch_loss_power_W``.
+    """
+    return branch_loss_power_W(p, soc, v_p, v_i, v_p)
+
+
+@jit
+def coulombic_loss_power_W(p, soc, current_A):
+    """Pack charge-acceptance loss (1 - eta_c) |i| n Voc [W] while charging (0 on discharge).
+
+    With it the books close: ``n Voc i_eff = e i + heat + d/dt(capacitor energy) + this``
+    where ``n Voc i_eff`` is the rate of chemical energy withdrawn and ``heat`` is
+    :func:`branch_loss_power_W`.
+    """
+    if current_A >= 0.0:
+        return 0.0
+    return -(1.0 - p.coulombic_efficiency) * current_A * p.n_modules * open_circuit_voltage(p, soc)
+
+
+@jit
+def capacitor_energy_J(p, v_p, v_i):
+    """Energy stored in the pack's RC capacitors n (C_p v_p^2 + C_i v_i^2) / 2 [J]."""
+    return 0.5 * p.n_modules * (p.c_polarization_F * v_p * v_p + p.c_incipient_F * v_i * v_i)
+
+
+# ----------------------------------------------------------------------------------
+# Plain-numpy helpers (figures, audit, tests)
+# ----------------------------------------------------------------------------------
+def module_power_limits(p, soc):
+    """Per-module ``(P_dis, P_chg)`` [W] at rest (v_p = v_i = 0) vs SOC: the paper's Figs. 3-4.
+
+    ``soc`` may be a scalar or an array; the SOC window is not applied.
+    """
+    soc = np.asarray(soc, dtype=np.float64)
+    voc = np.interp(soc, p.soc_axis, p.voc_V)
+    r_dis = np.interp(soc, p.soc_axis, p.r_int_discharge_ohm) + p.r_terminal_ohm
+    r_chg = np.interp(soc, p.soc_axis, p.r_int_charge_ohm) + p.r_terminal_ohm
+    p_dis = np.maximum(p.v_min_module_V * (voc - p.v_min_module_V) / r_dis, 0.0)
+    p_chg = np.maximum(p.v_max_module_V * (p.v_max_module_V - voc) / r_chg, 0.0)
+    return p_dis, p_chg
+
+
+def stored_energy_J(p, soc0, soc1):
+    """Chemical energy [J] of the pack between ``soc0`` and ``soc1``: n 3600 Q int Voc(s) ds.
+
+    Positive when ``soc1 > soc0``.  Exact for the piecewise-linear (end-clamped)
+    Voc: trapezoids on the table breakpoints between the two SOCs.
+    """
+    lo, hi = (soc0, soc1) if soc1 >= soc0 else (soc1, soc0)
+    inner = p.soc_axis[(p.soc_axis > lo) & (p.soc_axis < hi)]
+    s = np.concatenate(([lo], inner, [hi]))
+    v = np.interp(s, p.soc_axis, p.voc_V)
+    integral = float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(s)))
+    sign = 1.0 if soc1 >= soc0 else -1.0
+    return sign * p.n_modules * SECONDS_PER_HOUR * p.capacity_Ah * integral

@@ -1,0 +1,216 @@
+"""Integrated starter alternator (ISA): 10 kW permanent-magnet machine on the crankshaft.
+
+Model (paper, section "ISA MODEL", eqs. 3-6)
+---------------------------------------------
+* Speed: ``omega_ISA = ratio * omega_engine`` (crank-mounted, ratio 1); the torque on
+  the crankshaft is ``ratio * T_ISA``.
+* Torque envelope ``T(omega)`` (the same in motor and generator mode, as ADVISOR's
+  ``mc_max_gen_trq`` mirrors the motoring curve): ``T_max`` up to the base speed
+  ``omega_b = P_max / T_max``, constant power ``P_max / omega`` above, faded linearly
+  to zero over the last 5 % of speed before ``omega_max`` and zero beyond.
+* Efficiency (eq. 3) ``eta = f(T, omega)``: the ADVISOR MC_PM8 map scaled the ADVISOR
+  way (``mc_spd_scale``, ``mc_trq_scale``): speed axis x ``omega_max / 5000 rpm``,
+  torque axis x ``T_max / 25.34 N*m`` (PM8's peak torque), efficiency unchanged, on
+  the signed-torque grid (motoring T > 0, generating T < 0).  Bilinear, clamped at
+  the map's edges.  Efficiencies are clamped to [0.5, 0.97] so that eq. 6 never
+  divides by a tiny number at near-zero load (where the map's efficiency says little;
+  its zero-load losses are idle losses the torque-based eq. 6 cannot express).
+* Torque command (eqs. 4, 5): bounded by the envelope, the battery power limits
+  (:func:`motor_torque_limit`, :func:`generator_torque_limit`) and the driver's
+  request, then a first-order lag ``tau_ISA = 0.05 s`` (paper), integrated exactly
+  by :func:`lag_step`.
+* Battery current (eq. 6)::
+
+      i_term = omega T / (eta e_term)     T > 0 (motor: draws from the battery)
+      i_term = omega T eta / e_term       T < 0 (generator: negative = charging)
+
+  :func:`electrical_power_W` is eq. 6 times ``e_term``.
+
+Defaults and why: ``T_max = 120 N*m``, ``P_max = 10 kW`` (base speed ~796 rpm),
+``omega_max = 4000 rpm`` (SPEC: enough torque to crank the diesel, constant power
+to 4000 rpm); rotor inertia 0.1 kg*m^2 (estimate: PM8's 0.014 kg*m^2 scaled with
+torque is ~0.07; a large-diameter crank-mounted rotor ring is 0.05-0.15).
+
+Sign conventions: torque positive when the ISA drives the crankshaft (motor),
+negative when it absorbs power (generator); speed >= 0; electrical power and current
+positive out of the battery.  Limit functions return positive magnitudes.
+Units: N*m, rad/s, W, A, V, s.
+"""
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import jit
+from ..interp import interp2
+from ..units import RPM_TO_RAD_S
+
+EFFICIENCY_MIN = 0.5
+EFFICIENCY_MAX = 0.97
+FADE_FRACTION = 0.05      # torque fades to zero over the last 5 % of the speed range
+BISECTION_STEPS = 30      # torque resolution T_max / 2^30
+
+
+class IsaParams(NamedTuple):
+    torque_max_Nm: float        # constant-torque level [N*m]
+    power_max_W: float          # constant-power level [W]
+    speed_max_rad_s: float      # zero torque at and above [rad/s]
+    ratio: float                # ISA speed / engine speed [-]
+    inertia_kgm2: float         # rotor inertia [kg*m^2]
+    lag_tau_s: float            # torque-response time constant [s]
+    eff_speed_axis: np.ndarray  # scaled speed axis [rad/s]
+    eff_torque_axis: np.ndarray  # scaled signed torque axis [N*m]
+    eff_table: np.ndarray       # eta[speed, torque] [-]
+
+
+def build_isa(eff_table, torque_max_Nm=120.0, power_max_W=10e3, speed_max_rpm=4000.0, ratio=1.0,
+              inertia_kgm2=0.1, lag_tau_s=0.05, pm8_peak_torque_Nm=25.34,
+              pm8_max_speed_rpm=5000.0) -> IsaParams:
+    """ISA parameters with the PM8 efficiency map scaled to the envelope.
+
+    Parameters
+    ----------
+    eff_table : dict[str, np.ndarray]
+        Long-format map with columns ``speed_rad_s``, ``torque_Nm`` (signed),
+        ``efficiency``, on a full grid (e.g. the packaged
+        ``isa_advisor_pm8_efficiency.csv``, unscaled).
+    torque_max_Nm, power_max_W, speed_max_rpm : envelope [N*m, W, rpm].
+    ratio : ISA / engine speed ratio [-].
+    inertia_kgm2 : rotor inertia [kg*m^2].
+    lag_tau_s : first-order torque lag [s].
+    pm8_peak_torque_Nm, pm8_max_speed_rpm : the source machine's peak torque and
+        top speed, the denominators of the ADVISOR scale factors.
+
+    Raises
+    ------
+    ValueError
+        On a non-positive parameter, a map that is not a full grid, or an envelope
+        whose base speed is not below the top speed.
+    """
+    for name, v in (("torque_max_Nm", torque_max_Nm), ("power_max_W", power_max_W),
+                    ("speed_max_rpm", speed_max_rpm), ("ratio", ratio), ("lag_tau_s", lag_tau_s),
+                    ("pm8_peak_torque_Nm", pm8_peak_torque_Nm), ("pm8_max_speed_rpm", pm8_max_speed_rpm)):
+        if not v > 0.0:
+            raise ValueError(f"{name} = {v}: must be positive")
+    if not inertia_kgm2 >= 0.0:
+        raise ValueError(f"inertia_kgm2 = {inertia_kgm2}: must be >= 0")
+    speed_max = speed_max_rpm * RPM_TO_RAD_S
+    if not power_max_W / torque_max_Nm < (1.0 - FADE_FRACTION) * speed_max:
+        raise ValueError("base speed P_max / T_max must be below the start of the top-speed fade")
+    w = np.asarray(eff_table["speed_rad_s"], dtype=np.float64)
+    t = np.asarray(eff_table["torque_Nm"], dtype=np.float64)
+    e = np.asarray(eff_table["efficiency"], dtype=np.float64)
+    ws, wi = np.unique(w, return_inverse=True)
+    ts, ti = np.unique(t, return_inverse=True)
+    grid = np.full((ws.size, ts.size), np.nan)
+    grid[wi, ti] = e
+    if w.size != ws.size * ts.size or np.isnan(grid).any() or ws.size < 2 or ts.size < 2:
+        raise ValueError("efficiency map: expected one value per point of a full speed x torque grid")
+    speed_scale = speed_max / (pm8_max_speed_rpm * RPM_TO_RAD_S)
+    torque_scale = torque_max_Nm / pm8_peak_torque_Nm
+    return IsaParams(
+        torque_max_Nm=float(torque_max_Nm), power_max_W=float(power_max_W),
+        speed_max_rad_s=float(speed_max), ratio=float(ratio), inertia_kgm2=float(inertia_kgm2),
+        lag_tau_s=float(lag_tau_s),
+        eff_speed_axis=np.ascontiguousarray(ws * speed_scale),
+        eff_torque_axis=np.ascontiguousarray(ts * torque_scale),
+        eff_table=np.ascontiguousarray(np.clip(grid, EFFICIENCY_MIN, EFFICIENCY_MAX)))
+
+
+# ----------------------------------------------------------------------------------
+# Equations used by the loop (compiled)
+# ----------------------------------------------------------------------------------
+@jit
+def isa_speed(p, engine_speed):
+    """ISA speed [rad/s] from the engine speed [rad/s]."""
+    return p.ratio * engine_speed
+
+
+@jit
+def max_torque(p, speed):
+    """Envelope T(omega) [N*m] >= 0: T_max, then P_max/omega, faded to 0 at omega_max."""
+    w = abs(speed)
+    if w >= p.speed_max_rad_s:
+        return 0.0
+    t = p.torque_max_Nm
+    if w * t > p.power_max_W:
+        t = p.power_max_W / w
+    w_fade = (1.0 - FADE_FRACTION) * p.speed_max_rad_s
+    if w > w_fade:
+        t *= (p.speed_max_rad_s - w) / (p.speed_max_rad_s - w_fade)
+    return t
+
+
+@jit
+def efficiency(p, torque, speed):
+    """Efficiency eta(T, omega) [-] (eq. 3) from the scaled map, signed torque."""
+    return interp2(speed, torque, p.eff_speed_axis, p.eff_torque_axis, p.eff_table)
+
+
+@jit
+def electrical_power_W(p, torque, speed):
+    """Battery-side power [W] (eq. 6 times e_term): omega T / eta (motor), omega T eta (generator)."""
+    if torque == 0.0 or speed == 0.0:
+        return 0.0
+    mech = speed * torque
+    eta = efficiency(p, torque, speed)
+    if torque > 0.0:
+        return mech / eta
+    return mech * eta
+
+
+@jit
+def terminal_current_A(p, torque, speed, e_term):
+    """Battery terminal current [A] (eq. 6), positive = discharge; ``e_term`` [V] > 0."""
+    return electrical_power_W(p, torque, speed) / e_term
+
+
+@jit
+def lag_step(p, t_isa, t_cmd, dt):
+    """First-order lag over ``dt`` [s], exact for a constant command: t_cmd + (t_isa - t_cmd) e^{-dt/tau}."""
+    return t_cmd + (t_isa - t_cmd) * np.exp(-dt / p.lag_tau_s)
+
+
+@jit
+def motor_torque_limit(p, speed, p_dis_limit_W):
+    """Largest motor torque [N*m] >= 0 within the envelope and omega T / eta(T, omega) <= P_dis.
+
+    Bisection on T (eta depends on T); the returned torque is on the feasible side.
+    Zero when the discharge limit is 0; the envelope at zero speed (no electrical
+    power by eq. 6) otherwise.
+    """
+    t_hi = max_torque(p, speed)
+    if p_dis_limit_W <= 0.0:
+        return 0.0
+    if speed <= 0.0 or electrical_power_W(p, t_hi, speed) <= p_dis_limit_W:
+        return t_hi
+    lo = 0.0
+    hi = t_hi
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if electrical_power_W(p, mid, speed) <= p_dis_limit_W:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@jit
+def generator_torque_limit(p, speed, p_chg_limit_W):
+    """Largest generator torque magnitude [N*m] >= 0 within the envelope and omega |T| eta <= P_chg.
+
+    Bisection on |T|; zero when the charge limit is 0; the envelope at zero speed.
+    """
+    t_hi = max_torque(p, speed)
+    if p_chg_limit_W <= 0.0:
+        return 0.0
+    if speed <= 0.0 or -electrical_power_W(p, -t_hi, speed) <= p_chg_limit_W:
+        return t_hi
+    lo = 0.0
+    hi = t_hi
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if -electrical_power_W(p, -mid, speed) <= p_chg_limit_W:
+            lo = mid
+        else:
+            hi = mid
+    return lo

@@ -1,0 +1,92 @@
+"""Charge-sustaining comparison: make a hybrid run end at the SOC it started with.
+
+A hybrid's fuel can only be compared with the conventional truck's when its battery
+ends where it started (the paper: 50 % initial and final SOC).  Two methods:
+
+1. **Initial-SOC search** (used first).  ``f(s0) = SOC_final(s0) - s0`` is found to
+   change sign over the SOC window (the strategy charges at the bottom of the
+   window and cannot charge above its top), so bisection on ``s0`` finds a run with
+   ``|SOC_final - SOC_initial| <= tol`` (default 0.5 % SOC).
+2. **SAE J1711-style correction** (if the search fails): two runs at different initial
+   SOCs give fuel against the net battery energy change ``dE`` (stored chemical
+   energy); the straight line through them is read at ``dE = 0``.  The correction
+   (corrected fuel minus the fuel of the run at the vehicle's initial SOC) is reported.
+
+The summary's ``charge_balance`` says which was done and how large the residual or the
+correction is.
+"""
+from __future__ import annotations
+
+from ..errors import InputError
+from .simulate import simulate
+
+
+def simulate_charge_balanced(vehicle, cycle, strategy=None, tol_soc: float = 0.005, max_iter: int = 30,
+                             **kwargs):
+    """Run ``simulate`` with the initial SOC searched so that the final SOC equals it.
+
+    Returns the balanced :class:`Result`; its ``meta["charge_balance"]`` (and summary
+    key ``charge_balance``) describes the method, and ``meta["charge_balance_runs"]``
+    the number of simulations used.
+    """
+    from ..vehicle import load_vehicle, Vehicle
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
+    if not veh.is_hybrid:
+        raise InputError(f"{veh.name} has no battery: there is no charge to balance")
+    lo, hi = veh.battery.soc_min, veh.battery.soc_max
+    runs = 0
+
+    def f(s0):
+        nonlocal runs
+        runs += 1
+        res = simulate(veh, cycle, strategy, initial_soc=s0, **kwargs)
+        return res.final_state["soc"] - s0, res
+
+    f_lo, r_lo = f(lo)
+    f_hi, r_hi = f(hi)
+    best = min((abs(f_lo), r_lo), (abs(f_hi), r_hi), key=lambda x: x[0])
+    if f_lo >= 0.0 >= f_hi:
+        for _ in range(max_iter):
+            if best[0] <= tol_soc:
+                break
+            mid = 0.5 * (lo + hi)
+            f_mid, r_mid = f(mid)
+            if abs(f_mid) < best[0]:
+                best = (abs(f_mid), r_mid)
+            if f_mid > 0.0:
+                lo = mid
+            else:
+                hi = mid
+    if best[0] <= tol_soc:
+        res = best[1]
+        s0, s1 = res.initial_state["soc"], res.final_state["soc"]
+        res.meta["charge_balance"] = (f"initial SOC searched: {s0:.4f} -> final {s1:.4f} "
+                                      f"(|dSOC| {100 * abs(s1 - s0):.2f} % <= {100 * tol_soc:.1f} %)")
+        res.meta["charge_balance_runs"] = runs
+        return res
+    return _j1711_correction(veh, cycle, strategy, runs, **kwargs)
+
+
+def _j1711_correction(veh, cycle, strategy, runs, **kwargs):
+    """Fuel read at zero net battery energy change from two runs (SAE J1711-style)."""
+    from ..components.battery import stored_energy_J
+    pts = []
+    for s0 in (veh.initial_soc, 0.5 * (veh.initial_soc + veh.battery.soc_max)):
+        res = simulate(veh, cycle, strategy, initial_soc=s0, **kwargs)
+        d_e = stored_energy_J(veh.battery, res.initial_state["soc"], res.final_state["soc"])
+        pts.append((d_e, res.energy_J["fuel_kg"], res))
+    (e1, f1, base), (e2, f2, _) = pts
+    if abs(e2 - e1) < 1e3:
+        raise InputError("charge balance: the battery energy change does not depend on the initial SOC; "
+                         "neither the SOC search nor the J1711 correction applies")
+    fuel0 = f1 - e1 * (f2 - f1) / (e2 - e1)
+    correction = fuel0 - f1
+    base.energy_J["fuel_kg_uncorrected"] = f1
+    base.energy_J["fuel_kg"] = fuel0
+    base.energy_J["fuel_J"] += correction * veh.engine.lhv_J_kg
+    base.meta["charge_balance"] = (f"SAE J1711-style correction: fuel at zero battery energy change "
+                                   f"{fuel0:.4f} kg, correction {correction:+.4f} kg "
+                                   f"(run dE {e1 / 1e6:+.3f} MJ)")
+    base.meta["charge_balance_runs"] = runs + 2
+    base.meta["fuel_correction_kg"] = correction
+    return base

@@ -1,0 +1,238 @@
+"""Battery: RC step response and relaxation in closed form, coulomb counting, voltage limits."""
+import numpy as np
+import pytest
+
+from isasim.components import battery as bat
+from isasim.schema import read_table, resolve_table_path
+
+COLUMNS = ("soc", "voc_V", "r_discharge_ohm", "r_charge_ohm")
+
+
+def packaged_table():
+    return read_table(resolve_table_path("package:battery_advisor_pb12_module.csv", None), COLUMNS)
+
+
+def advisor_reference():
+    """ADVISOR's per-module power limits as tabulated in shared/data (copied numbers)."""
+    # soc: (p_dis_max_at_vmin_W, p_chg_max_at_vmax_W) from ess_pb12_hawker_genesis_vs_soc.csv
+    return {0.2: (597.25, 1358.6), 0.4: (1099.11, 1256.03), 0.6: (1072.04, 1082.08),
+            0.8: (1087.75, 481.546)}
+
+
+def flat_table(r_dis=0.03, r_chg=0.04):
+    """A table with SOC-independent resistances (for closed-form checks on charge)."""
+    soc = np.array([0.0, 0.5, 1.0])
+    return {"soc": soc, "voc_V": np.array([11.5, 12.3, 13.1]),
+            "r_discharge_ohm": np.full(3, r_dis), "r_charge_ohm": np.full(3, r_chg)}
+
+
+@pytest.fixture(scope="module")
+def pack():
+    return bat.build_battery(packaged_table())
+
+
+def run(p, soc, v_p, v_i, current, dt, n):
+    for _ in range(n):
+        soc, v_p, v_i = bat.step(p, soc, v_p, v_i, current, dt)
+    return soc, v_p, v_i
+
+
+def test_packaged_table_and_defaults(pack):
+    assert pack.n_modules == 25 and pack.capacity_Ah == 12.0 and pack.coulombic_efficiency == 0.9
+    assert pack.r_terminal_ohm == 0.008
+    r_int_half = np.interp(0.5, pack.soc_axis, pack.r_int_discharge_ohm)
+    assert r_int_half == pytest.approx(0.0245 - 0.008)
+    assert pack.c_polarization_F * r_int_half == pytest.approx(30.0)
+    assert pack.c_incipient_F * pack.r_terminal_ohm == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("dt", [0.1, 1.0])
+def test_rc_step_response_discharge(pack, dt):
+    # R_dis is flat (28 mOhm) between SOC 0.8 and 1: the response is SOC-insensitive there
+    i = 50.0
+    soc0 = 0.95
+    r_int = 0.028 - pack.r_terminal_ohm
+    tau_p = r_int * pack.c_polarization_F
+    tau_i = pack.r_terminal_ohm * pack.c_incipient_F
+    soc, v_p, v_i = soc0, 0.0, 0.0
+    t = 0.0
+    for t_check in (1.0, 5.0, 20.0, 60.0):
+        n = int(round((t_check - t) / dt))
+        soc, v_p, v_i = run(pack, soc, v_p, v_i, i, dt, n)
+        t = t_check
+        assert v_p == pytest.approx(i * r_int * (1 - np.exp(-t / tau_p)), rel=1e-9)
+        assert v_i == pytest.approx(i * pack.r_terminal_ohm * (1 - np.exp(-t / tau_i)), rel=1e-9)
+    assert soc > 0.8  # stayed on the flat part of the table
+    assert v_p > 0.5 * i * r_int  # something actually happened
+
+
+def test_rc_step_dt_independent(pack):
+    a = run(pack, 0.95, 0.0, 0.0, 50.0, 0.1, 600)
+    b = run(pack, 0.95, 0.0, 0.0, 50.0, 1.0, 60)
+    np.testing.assert_allclose(a, b, rtol=1e-9)
+
+
+def test_rc_step_response_charge():
+    p = bat.build_battery(flat_table())
+    i = -40.0
+    r_int = 0.04 - p.r_terminal_ohm
+    tau_p = r_int * p.c_polarization_F
+    soc, v_p, v_i = run(p, 0.5, 0.0, 0.0, i, 0.5, 120)
+    assert v_p == pytest.approx(i * r_int * (1 - np.exp(-60.0 / tau_p)), rel=1e-9)
+    assert v_i == pytest.approx(i * p.r_terminal_ohm * (1 - np.exp(-60.0 / p.c_incipient_F / p.r_terminal_ohm)),
+                                rel=1e-9)
+
+
+def test_relaxation_after_current_stops(pack):
+    soc, v_p0, v_i0 = run(pack, 0.95, 0.0, 0.0, 50.0, 1.0, 60)
+    r_int = 0.028 - pack.r_terminal_ohm
+    tau_p = r_int * pack.c_polarization_F
+    tau_i = pack.r_terminal_ohm * pack.c_incipient_F
+    soc1, v_p, v_i = run(pack, soc, v_p0, v_i0, 0.0, 0.5, 20)
+    assert soc1 == soc
+    assert v_p == pytest.approx(v_p0 * np.exp(-10.0 / tau_p), rel=1e-9)
+    assert v_i == pytest.approx(v_i0 * np.exp(-10.0 / tau_i), rel=1e-9)
+    e_loaded = bat.terminal_voltage(pack, soc, v_p0, v_i0)
+    e_rest = bat.terminal_voltage(pack, soc1, v_p, v_i)
+    assert e_rest > e_loaded  # voltage recovers
+
+
+def test_coulomb_counting_random_profile(pack):
+    rng = np.random.default_rng(7)
+    currents = rng.uniform(-60.0, 60.0, 400)
+    dts = rng.uniform(0.05, 1.0, 400)
+    soc, v_p, v_i = 0.5, 0.0, 0.0
+    for i, dt in zip(currents, dts):
+        soc, v_p, v_i = bat.step(pack, soc, v_p, v_i, i, dt)
+    i_eff = np.where(currents > 0, currents, 0.9 * currents)
+    expected = 0.5 - np.sum(i_eff * dts) / (3600.0 * 12.0)
+    assert soc == pytest.approx(expected, rel=0, abs=1e-12)
+    # the 0.9 matters: counting charge 1:1 would give a clearly different answer
+    wrong = 0.5 - np.sum(currents * dts) / (3600.0 * 12.0)
+    assert abs(wrong - expected) > 1e-3
+
+
+def test_efficiency_on_charge_only(pack):
+    q = 3600.0 * 12.0
+    s_dis, _, _ = bat.step(pack, 0.5, 0.0, 0.0, 10.0, 2.0)
+    s_chg, _, _ = bat.step(pack, 0.5, 0.0, 0.0, -10.0, 2.0)
+    assert 0.5 - s_dis == pytest.approx(20.0 / q, rel=1e-12)
+    assert s_chg - 0.5 == pytest.approx(0.9 * 20.0 / q, rel=1e-12)
+
+
+def test_terminal_voltage_direction(pack):
+    e0 = bat.terminal_voltage(pack, 0.5, 0.0, 0.0)
+    assert e0 == pytest.approx(25 * bat.open_circuit_voltage(pack, 0.5))
+    _, v_p, v_i = run(pack, 0.5, 0.0, 0.0, 40.0, 0.1, 50)
+    assert bat.terminal_voltage(pack, 0.5, v_p, v_i) < e0 - 1.0
+    _, v_p, v_i = run(pack, 0.5, 0.0, 0.0, -40.0, 0.1, 50)
+    assert bat.terminal_voltage(pack, 0.5, v_p, v_i) > e0 + 1.0
+
+
+@pytest.mark.parametrize("current", [20.0, -20.0])
+def test_steady_state_voltage(current):
+    p = bat.build_battery(flat_table())
+    soc, v_p, v_i = run(p, 0.5, 0.0, 0.0, current, 5.0, 200)   # 1000 s >> tau_p
+    r_total = 0.03 if current > 0 else 0.04
+    voc = bat.open_circuit_voltage(p, soc)
+    e_module = bat.terminal_voltage(p, soc, v_p, v_i) / p.n_modules
+    assert e_module == pytest.approx(voc - current * r_total, rel=1e-9)
+
+
+def test_power_limits_match_advisor(pack):
+    """ADVISOR's V_min (Voc - V_min)/R_dis and V_max (V_max - Voc)/R_chg per module at rest."""
+    ref = advisor_reference()
+    table = packaged_table()
+    socs = np.array(sorted(ref))
+    p_dis, p_chg = bat.module_power_limits(pack, socs)
+    for s, pd, pc in zip(socs, p_dis, p_chg):
+        k = int(np.flatnonzero(table["soc"] == s)[0])
+        voc, r_dis, r_chg = table["voc_V"][k], table["r_discharge_ohm"][k], table["r_charge_ohm"][k]
+        # ADVISOR's rule from the source's Voc and R (total R = R_int + R_t is restored exactly)
+        assert pd == pytest.approx(9.5 * (voc - 9.5) / r_dis, rel=1e-12)
+        assert pc == pytest.approx(16.5 * (16.5 - voc) / r_chg, rel=1e-12)
+        # the tabulated values in ess_pb12_hawker_genesis_vs_soc.csv, printed to 6 significant
+        # digits (rounding up to 2.9e-6 relative), hence 5e-6 rather than 1e-6
+        assert pd == pytest.approx(ref[float(s)][0], rel=5e-6)
+        assert pc == pytest.approx(ref[float(s)][1], rel=5e-6)
+        # the compiled pack functions are n x the module curves at rest
+        assert bat.discharge_power_limit_W(pack, s, 0.0, 0.0) == pytest.approx(25 * pd, rel=1e-12)
+        assert bat.charge_power_limit_W(pack, s, 0.0, 0.0) == pytest.approx(25 * pc, rel=1e-12)
+
+
+def test_power_limits_use_polarised_voltage_and_clamp(pack):
+    r = 0.0245
+    voc = bat.open_circuit_voltage(pack, 0.5)
+    v_p, v_i = 0.3, 0.1
+    got = bat.discharge_power_limit_W(pack, 0.5, v_p, v_i)
+    assert got == pytest.approx(25 * 9.5 * (voc - v_p - v_i - 9.5) / r, rel=1e-12)
+    assert bat.discharge_power_limit_W(pack, 0.5, 5.0, 0.0) == 0.0
+    assert bat.charge_power_limit_W(pack, 0.5, -5.0, 0.0) == 0.0
+
+
+def test_windowed_limits(pack):
+    d, c = bat.windowed_power_limits_W(pack, 0.30, 0.0, 0.0)
+    assert d == 0.0 and c > 0.0
+    d, c = bat.windowed_power_limits_W(pack, 0.90, 0.0, 0.0)
+    assert d > 0.0 and c == 0.0
+    d, c = bat.windowed_power_limits_W(pack, 0.5, 0.0, 0.0)
+    assert d == bat.discharge_power_limit_W(pack, 0.5, 0.0, 0.0)
+    assert c == bat.charge_power_limit_W(pack, 0.5, 0.0, 0.0)
+
+
+def test_loss_power(pack):
+    r_dis = np.interp(0.5, pack.soc_axis, pack.r_int_discharge_ohm)
+    r_chg = np.interp(0.5, pack.soc_axis, pack.r_int_charge_ohm)
+    assert bat.loss_power_W(pack, 0.5, 0.2, 0.1) == pytest.approx(25 * (0.04 / r_dis + 0.01 / 0.008))
+    assert bat.loss_power_W(pack, 0.5, -0.2, -0.1) == pytest.approx(25 * (0.04 / r_chg + 0.01 / 0.008))
+
+
+def test_loss_power_conventions(pack):
+    r_dis = np.interp(0.5, pack.soc_axis, pack.r_int_discharge_ohm)
+    r_chg = np.interp(0.5, pack.soc_axis, pack.r_int_charge_ohm)
+    # same sign of i and v_p, or i = 0: both functions agree
+    for v_p, i in ((0.2, 30.0), (-0.2, -30.0), (0.2, 0.0)):
+        assert bat.branch_loss_power_W(pack, 0.5, v_p, 0.1, i) == bat.loss_power_W(pack, 0.5, v_p, 0.1)
+    # just after a reversal (v_p > 0, charging) the branch resistance is the charge one
+    assert bat.branch_loss_power_W(pack, 0.5, 0.2, 0.0, -30.0) == pytest.approx(25 * 0.04 / r_chg)
+    assert bat.loss_power_W(pack, 0.5, 0.2, 0.0) == pytest.approx(25 * 0.04 / r_dis)
+
+
+def test_energy_books_close(pack):
+    """Chemical energy out = terminal energy + heat + capacitor energy + coulombic loss (dt -> small)."""
+    rng = np.random.default_rng(3)
+    dt = 0.01
+    soc, v_p, v_i = 0.6, 0.0, 0.0
+    e_term = heat = coul = 0.0
+    for i in np.repeat(rng.uniform(-40.0, 40.0, 30), 200):
+        e0 = bat.terminal_voltage(pack, soc, v_p, v_i)
+        s1, vp1, vi1 = bat.step(pack, soc, v_p, v_i, i, dt)
+        e1 = bat.terminal_voltage(pack, s1, vp1, vi1)
+        e_term += 0.5 * (e0 + e1) * i * dt
+        heat += 0.5 * (bat.branch_loss_power_W(pack, soc, v_p, v_i, i)
+                       + bat.branch_loss_power_W(pack, s1, vp1, vi1, i)) * dt
+        coul += bat.coulombic_loss_power_W(pack, soc, i) * dt
+        soc, v_p, v_i = s1, vp1, vi1
+    chem = -bat.stored_energy_J(pack, 0.6, soc)
+    books = e_term + heat + coul + bat.capacitor_energy_J(pack, v_p, v_i)
+    assert abs(chem) > 1e4
+    assert books == pytest.approx(chem, rel=1e-4)
+
+
+def test_stored_energy_hand_computation(pack):
+    k = 25 * 3600.0 * 12.0
+    assert bat.stored_energy_J(pack, 0.4, 0.6) == pytest.approx(k * 0.2 * (12.161 + 12.434) / 2, rel=1e-12)
+    v05 = (12.161 + 12.434) / 2
+    v07 = (12.434 + 12.706) / 2
+    hand = 0.1 * (v05 + 12.434) / 2 + 0.1 * (12.434 + v07) / 2
+    assert bat.stored_energy_J(pack, 0.5, 0.7) == pytest.approx(k * hand, rel=1e-12)
+    assert bat.stored_energy_J(pack, 0.7, 0.5) == pytest.approx(-k * hand, rel=1e-12)
+    assert bat.stored_energy_J(pack, 0.5, 0.5) == 0.0
+
+
+def test_build_rejects_large_terminal_resistance():
+    with pytest.raises(ValueError, match="r_terminal_ohm"):
+        bat.build_battery(packaged_table(), r_terminal_ohm=0.023)
+    with pytest.raises(ValueError, match="r_terminal_ohm"):
+        bat.build_battery(packaged_table(), r_terminal_ohm=0.05)
+    bat.build_battery(packaged_table(), r_terminal_ohm=0.0229)

@@ -90,6 +90,8 @@ SCHEMA = {
         "lockup_min_gear": Field("int", 1, 20, "lowest gear with converter lock-up"),
         "lockup_min_turbine_rpm": F(0, 10000, "turbine speed above which lock-up is allowed [rpm]"),
         "lockup_delay_s": F(0, 30, "delay after a shift before lock-up [s]"),
+        "lockup_while_braking": Field("bool", doc="keep the converter clutch applied while braking",
+                                      optional=True, default=False),
     },
     "driveline": {
         "transfer_ratio": F(0.2, 10, "transfer case ratio (high range) [-]"),
@@ -298,7 +300,8 @@ def from_document(doc: dict, source: str, base_dir) -> Vehicle:
         downshift_light_m_s=arr("downshift_light_mph", MPH_TO_M_S),
         downshift_full_m_s=arr("downshift_full_mph", MPH_TO_M_S),
         min_time_in_gear_s=tx["min_time_in_gear_s"], lockup_min_gear=float(tx["lockup_min_gear"]),
-        lockup_min_turbine_rad_s=tx["lockup_min_turbine_rpm"] * rpm, lockup_delay_s=tx["lockup_delay_s"])
+        lockup_min_turbine_rad_s=tx["lockup_min_turbine_rpm"] * rpm, lockup_delay_s=tx["lockup_delay_s"],
+        lockup_while_braking=bool(tx["lockup_while_braking"]))
     try:
         check_hysteresis(transmission)
     except ValueError as exc:

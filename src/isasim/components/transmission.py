@@ -18,7 +18,7 @@ Model
   synchronous speed; the kinetic energy lost is booked as shift loss).
 * Lock-up: commanded in gears >= ``lockup_min_gear`` above a turbine speed, after a
   delay following a shift, and released while the driver brakes (the 4L80-E
-  releases its converter clutch on the brake switch).
+  releases its converter clutch on the brake switch) unless ``lockup_while_braking``.
 
 Units: speeds m/s (vehicle) and rad/s (shafts); torques N·m.
 """
@@ -40,6 +40,7 @@ class TransmissionParams(NamedTuple):
     lockup_min_gear: float           # 1-based
     lockup_min_turbine_rad_s: float
     lockup_delay_s: float            # after a shift
+    lockup_while_braking: bool       # False: the clutch opens on the brake switch (4L80-E)
 
 
 @jit

@@ -155,7 +155,8 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
             shift_loss = ke0 - 0.5 * m_eq * v * v
             t_gear = 0.0
             locked = False
-        lock_cmd = lockup_command(ptx, gear, ptx.ratios[gear] * i_fd * v / r, braking, t_gear)
+        lock_cmd = lockup_command(ptx, gear, ptx.ratios[gear] * i_fd * v / r, braking and not ptx.lockup_while_braking,
+                                  t_gear)
         if lock_cmd:
             lock_t += dt
         else:
@@ -185,8 +186,9 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
             t_mot_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis - elec_on_battery_W)) * pi.ratio
             t_gen_max = isa_m.generator_torque_limit(pi, w_isa, p_chg + elec_on_battery_W) * pi.ratio
             t_crank_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis_raw - elec_on_battery_W)) * pi.ratio
-            if w_e > 1.0:
-                t_sustain = min(t_gen_max, 1.15 * elec_on_battery_W / (0.8 * w_e))
+            if w_e > 1.0:             # generator torque whose electrical output is 1.1 x the load
+                t_sustain = min(t_gen_max, isa_m.generator_torque_limit(pi, w_isa, 1.1 * elec_on_battery_W)
+                                * pi.ratio)
 
         # ---- power management at its decision rate
         if k % decide_every == 0:
@@ -237,7 +239,7 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
 
         # ---- brakes: the ISA's regenerative torque first, friction for the rest
         f_brake = f_brake_req
-        if t_isa < 0.0 and braking:
+        if t_isa < 0.0 and braking and locked:      # rigid path: the ISA's torque reaches the wheels
             f_brake = max(0.0, f_brake_req + t_isa * g_all / (eta_g * eta_fd * r))
 
         # ---- resistive forces (static at standstill: resolved by the clamp below)
@@ -365,7 +367,7 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
                 energy[17] += p_isa_mech * dt
             else:
                 energy[18] -= p_isa_mech * dt
-                if braking:
+                if braking and m_f == 0.0:     # generator fed by the vehicle, not by fuel
                     energy[19] -= p_isa_mech * dt
             energy[20] += (p_isa_elec - p_isa_mech) * dt
             energy[21] += e_term * i_bat * dt

@@ -13,7 +13,9 @@ At each decision instant (default 10 Hz):
   at SOC >= ``soc_max`` (the 35-85 % window).
 * **Braking**: the ISA absorbs the most braking torque its limits allow, up to the
   driver's braking request reflected to the crank; the loop's friction brakes take the
-  rest.  No regeneration at SOC >= ``soc_max``.
+  rest.  No regeneration at SOC >= ``soc_max``, and none once the engine speed has
+  fallen to ``regen_min_speed_ratio`` x idle: below that the idle governor would fuel
+  the engine to carry the generator, which is charging from fuel, not regeneration.
 * **Shut-off**: the engine stops when the vehicle is at rest with the brake held, and
   is restarted by the ISA when the driver asks to move.
 * Ablation switches ``shutoff``, ``regen``, ``load_point`` turn each function off
@@ -40,6 +42,7 @@ class PaperParams(NamedTuple):
     regen: float
     load_point: float
     shutoff_soc_margin: float
+    regen_min_speed_ratio: float
 
 
 @jit
@@ -54,9 +57,10 @@ def decide_paper(sp, ep, soc, w_e, t_driver, t_full, t_mot_max, t_gen_max, braki
         return 0.0, False, 4
     if standstill and not wants_to_move and sp.shutoff != 0.0 and soc > sp.soc_min + sp.shutoff_soc_margin:
         return 0.0, False, 4
-    # --- braking: ISA absorbs what its limits allow
+    # --- braking: ISA absorbs what its limits allow, while the engine is unfuelled
     if braking:
-        if sp.regen != 0.0 and not high and t_brake_crank > 0.0:
+        overrun = w_e > sp.regen_min_speed_ratio * ep.idle_speed_rad_s
+        if sp.regen != 0.0 and not high and t_brake_crank > 0.0 and overrun:
             t = min(t_gen_max, t_brake_crank)
             if low and t < t_sustain:
                 t = min(t_gen_max, t_sustain)
@@ -104,6 +108,7 @@ class PaperStrategy:
     soc_max: float = 0.85
     decision_rate_hz: float = 10.0
     shutoff_soc_margin: float = 0.02
+    regen_min_speed_ratio: float = 1.1
 
     name = "paper"
     decide = staticmethod(decide_paper)
@@ -120,7 +125,7 @@ class PaperStrategy:
 
     def params(self):
         return PaperParams(self.soc_min, self.soc_max, float(self.shutoff), float(self.regen),
-                           float(self.load_point), self.shutoff_soc_margin)
+                           float(self.load_point), self.shutoff_soc_margin, self.regen_min_speed_ratio)
 
     def describe(self):
         return {"strategy": self.name, "shutoff": self.shutoff, "regen": self.regen,

@@ -9,7 +9,8 @@ At each decision instant (default 10 Hz):
   engine BSFC at the resulting engine torque ``T_e = T_drv - T_j`` and the present speed
   (eq. 9; torque and power differ only by the common speed factor), infeasible points
   (``T_e <= 0`` or above the available full-load torque) excluded; the lowest wins
-  (eq. 10).  Motor strategies propose zero at SOC <= ``soc_min``, generator strategies
+  (eq. 10).  When nothing is feasible because the request exceeds what the engine
+  can give now (boost lag), the motor gives its 100 % (isasim choice).  Motor strategies propose zero at SOC <= ``soc_min``, generator strategies
   at SOC >= ``soc_max`` (the 35-85 % window).
 * **Braking**: the ISA absorbs the most braking torque its limits allow, up to the
   driver's braking request reflected to the crank; the loop's friction brakes take the
@@ -92,6 +93,11 @@ def decide_paper(sp, ep, soc, w_e, t_driver, t_full, t_mot_max, t_gen_max, braki
                 best = a
                 best_mode = mode
                 best_t = t_isa
+        if best == 1e300 and t_mot > 0.0:
+            # nothing feasible: the request exceeds what the engine can give now (turbo lag);
+            # the ISA fills what it can
+            best_mode = 2
+            best_t = t_mot
     if low and best_t > -t_sustain:
         return -min(t_gen_max, t_sustain), True, 5
     return best_t, True, best_mode

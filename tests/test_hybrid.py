@@ -1,0 +1,196 @@
+"""The ISA mild hybrid: the paper's power management, shut-off, regeneration, SOC window, books."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import isasim
+from isasim.components.engine import bsfc_g_kWh
+from isasim.cycles import Cycle, PACKAGED_CYCLES
+from isasim.errors import InputError
+from isasim.simulation.charge_balance import simulate_charge_balanced
+from isasim.strategies import PaperStrategy
+from isasim.strategies.paper import decide_paper
+from isasim.units import RPM_TO_RAD_S
+
+WINDOW_SLACK = 0.002      # one decision period of 10 kW in a 3.6 kWh pack is < 0.1 % SOC
+
+
+@pytest.fixture(scope="module")
+def hybrid():
+    return isasim.load_vehicle("hmmwv-isa")
+
+
+@pytest.fixture(scope="module")
+def hybrid_run(hybrid):
+    return isasim.simulate(hybrid, "paper-combined", initial_soc=0.6)
+
+
+def decide(hybrid, soc=0.6, rpm=1500.0, t_driver=100.0, t_full=700.0, t_mot=60.0, t_gen=60.0, braking=False,
+           t_brake=0.0, standstill=False, wants_to_move=False, running=True, t_sustain=5.0, strategy=None):
+    sp = (strategy or PaperStrategy()).params()
+    return decide_paper(sp, hybrid.engine, soc, rpm * RPM_TO_RAD_S, t_driver, t_full, t_mot, t_gen, braking,
+                        t_brake, standstill, wants_to_move, running, t_sustain)
+
+
+def expected_choice(hybrid, rpm, t_driver, t_full, t_mot, t_gen):
+    """The payoff matrix by hand: BSFC of T_drv - T_isa for the five ISA strategies, infeasible excluded."""
+    w = rpm * RPM_TO_RAD_S
+    options = {0: 0.0, 2: t_mot, 1: 0.5 * t_mot, -1: -0.5 * t_gen, -2: -t_gen}
+    payoff = {}
+    for mode, t_isa in options.items():
+        t_e = t_driver - t_isa
+        if (mode != 0 and t_isa == 0.0) or t_e <= 0.0 or t_e > t_full:
+            continue
+        payoff[mode] = bsfc_g_kWh(hybrid.engine, w, t_e)
+    if not payoff:                   # nothing feasible: the request exceeds the engine; full motor
+        return (2 if t_mot > 0.0 else 0), options
+    return min(payoff, key=payoff.get), options
+
+
+def test_low_load_picks_full_generator(hybrid):
+    t_isa, on, mode = decide(hybrid, t_driver=100.0)
+    # BSFC falls with load at 1500 rpm: 160 N*m beats 130, 100, 70, 40
+    assert bsfc_g_kWh(hybrid.engine, 1500 * RPM_TO_RAD_S, 160.0) < bsfc_g_kWh(hybrid.engine, 1500 * RPM_TO_RAD_S, 100.0)
+    assert (mode, t_isa, on) == (-2, -60.0, True)
+
+
+def test_soc_at_the_top_of_the_window_removes_the_generator(hybrid):
+    t_isa, _, mode = decide(hybrid, soc=0.85, t_driver=100.0)
+    assert mode == 0 and t_isa == 0.0          # motoring would raise BSFC, generating is not offered
+
+
+def test_soc_at_the_bottom_of_the_window_removes_the_motor(hybrid):
+    # near full load the motor would be preferred; at 35 % it is not offered
+    high = decide(hybrid, soc=0.6, t_driver=690.0, t_full=700.0)
+    assert high[2] in (1, 2)
+    t_isa, _, mode = decide(hybrid, soc=0.35, t_driver=690.0, t_full=700.0, t_sustain=5.0)
+    assert t_isa <= 0.0 and mode not in (1, 2)
+
+
+def test_infeasible_strategies_are_excluded(hybrid):
+    # T_drv = 20 N*m: motor 100 % (-40) and 50 % (-10) would leave no engine torque
+    mode, _ = expected_choice(hybrid, 1500.0, 20.0, 700.0, 60.0, 60.0)
+    assert decide(hybrid, t_driver=20.0)[2] == mode == -2
+    # near full load: the generator would push the engine above its available torque
+    t_isa, _, mode = decide(hybrid, soc=0.6, t_driver=680.0, t_full=700.0)
+    assert mode not in (-1, -2)
+
+
+@settings(max_examples=300, deadline=None)
+@given(rpm=st.floats(750.0, 3400.0), t_driver=st.floats(-50.0, 760.0), t_full=st.floats(300.0, 760.0),
+       t_mot=st.floats(0.0, 120.0), t_gen=st.floats(0.0, 120.0), soc=st.floats(0.36, 0.84))
+def test_decision_is_the_argmin_of_the_payoff_matrix(hybrid, rpm, t_driver, t_full, t_mot, t_gen, soc):
+    t_isa, on, mode = decide(hybrid, soc=soc, rpm=rpm, t_driver=t_driver, t_full=t_full, t_mot=t_mot, t_gen=t_gen)
+    assert on
+    if t_driver <= 0.0:
+        assert (t_isa, mode) == (0.0, 0)
+        return
+    best, options = expected_choice(hybrid, rpm, t_driver, t_full, t_mot, t_gen)
+    w = rpm * RPM_TO_RAD_S
+    if t_driver - options[best] > t_full or t_driver - options[best] <= 0.0:
+        assert t_isa == options[best]
+        return
+    got = bsfc_g_kWh(hybrid.engine, w, t_driver - t_isa) if t_driver - t_isa > 0 else math.inf
+    want = bsfc_g_kWh(hybrid.engine, w, t_driver - options[best])
+    assert got == pytest.approx(want, rel=1e-9)
+
+
+def test_braking_rule(hybrid):
+    assert decide(hybrid, braking=True, t_brake=50.0, t_gen=120.0, rpm=1500.0)[:3:2] == (-50.0, 3)
+    assert decide(hybrid, braking=True, t_brake=500.0, t_gen=120.0, rpm=1500.0)[0] == -120.0
+    assert decide(hybrid, braking=True, t_brake=500.0, t_gen=120.0, soc=0.85)[0] == 0.0
+    # at idle the generator would be fed by the idle governor's fuel: no "regeneration"
+    assert decide(hybrid, braking=True, t_brake=500.0, t_gen=120.0, rpm=720.0)[0] == 0.0
+    assert decide(hybrid, braking=True, t_brake=500.0, strategy=PaperStrategy(regen=False))[0] == 0.0
+
+
+def test_shutoff_and_restart_rule(hybrid):
+    assert decide(hybrid, standstill=True, braking=True)[1:] == (False, 4)
+    assert decide(hybrid, standstill=True, braking=True, wants_to_move=True)[1] is True
+    assert decide(hybrid, standstill=True, braking=True, soc=0.36)[1] is True      # too low to stop
+    assert decide(hybrid, standstill=True, braking=True, strategy=PaperStrategy(shutoff=False))[1] is True
+    assert decide(hybrid, running=False, standstill=True, wants_to_move=True)[1:] == (True, 6)
+    assert decide(hybrid, running=False, standstill=True)[1] is False
+
+
+def test_engine_never_fuels_while_off_and_restarts_are_counted(hybrid_run):
+    s = hybrid_run.series
+    off = s["engine_state"] == 0
+    assert off.sum() > 1000                               # > 100 s of engine-off at the stops
+    assert np.all(s["fuel_rate_kg_s"][off] == 0.0)
+    starts = np.count_nonzero((s["engine_state"][1:] == 1) & (s["engine_state"][:-1] == 0))
+    summary = hybrid_run.summary()
+    assert summary["engine_starts"] >= starts >= 5
+    cranking = s["engine_state"] == 1
+    assert s["isa_torque_Nm"][cranking].max() > 50.0     # the ISA cranks
+    assert s["battery_current_A"][cranking].max() > 5.0   # and the battery pays for it
+    assert summary["engine_off_time_s"] == pytest.approx(off.sum() * 0.1, abs=2.0)
+
+
+def test_isa_torque_stays_inside_the_machine_curve(hybrid_run, hybrid):
+    s = hybrid_run.series
+    assert np.abs(s["isa_torque_Nm"]).max() <= hybrid.isa.torque_max_Nm + 1e-9
+    assert np.abs(s["isa_power_W"]).max() <= hybrid.isa.power_max_W * 1.05
+
+
+def test_hybrid_energy_audit_closes_with_battery_and_isa_terms(hybrid_run):
+    audit = hybrid_run.energy_audit()
+    assert abs(audit["rel_error"]) < 5e-3
+    for key in ("isa_loss_J", "battery_loss_J", "electrical_accessory_J"):
+        assert audit[key] > 1e4, key
+    assert abs(audit["battery_stored_change_J"]) > 1e4
+
+
+@pytest.mark.parametrize("name", sorted(PACKAGED_CYCLES))
+def test_soc_stays_in_the_window_on_every_packaged_schedule(hybrid, name):
+    s = isasim.simulate(hybrid, name, initial_soc=0.5).summary()
+    assert s["soc_min"] >= 0.35 - WINDOW_SLACK and s["soc_max"] <= 0.85 + WINDOW_SLACK
+    assert s["trace_time_outside_2mph_s"] < 0.02 * s["duration_s"]
+
+
+@st.composite
+def schedules(draw):
+    """Random trips: stops, launches to random speeds, cruises, decelerations (1 Hz)."""
+    speeds = [0.0] * draw(st.integers(3, 20))
+    for _ in range(draw(st.integers(1, 5))):
+        top = draw(st.floats(3.0, 27.0))
+        accel = draw(st.floats(0.4, 1.5))
+        speeds += list(np.arange(0.0, top, accel))
+        speeds += [top] * draw(st.integers(0, 120))
+        speeds += list(np.arange(top, 0.0, -draw(st.floats(0.5, 2.0))))
+        speeds += [0.0] * draw(st.integers(1, 60))
+    v = np.array(speeds)
+    t = np.arange(v.size, dtype=float)
+    return Cycle(name="random", time_s=t, speed_m_s=v, grade_rad=np.zeros_like(t))
+
+
+@settings(max_examples=15, deadline=None)
+@given(cycle=schedules(), soc0=st.floats(0.36, 0.84))
+def test_soc_stays_in_the_window_on_random_schedules(hybrid, cycle, soc0):
+    s = isasim.simulate(hybrid, cycle, initial_soc=soc0).summary()
+    assert s["soc_min"] >= 0.35 - WINDOW_SLACK and s["soc_max"] <= 0.85 + WINDOW_SLACK
+
+
+def test_charge_balanced_run_ends_where_it_started(hybrid):
+    res = simulate_charge_balanced(hybrid, "paper-combined")
+    s = res.summary()
+    assert abs(s["soc_final"] - s["soc_initial"]) <= 0.005
+    assert "initial SOC searched" in s["charge_balance"]
+
+
+def test_each_function_can_be_switched_off(hybrid):
+    no_shut = isasim.simulate(hybrid, "paper-combined", PaperStrategy(shutoff=False), initial_soc=0.6)
+    assert no_shut.summary()["engine_off_time_s"] == 0.0 and no_shut.summary()["engine_starts"] == 0
+    no_regen = isasim.simulate(hybrid, "paper-combined", PaperStrategy(regen=False), initial_soc=0.6)
+    assert np.count_nonzero(no_regen.series["pm_mode"] == 3) == 0
+    assert no_regen.summary()["regen_energy_kJ"] < 1.0
+    no_lp = isasim.simulate(hybrid, "paper-combined", PaperStrategy(load_point=False), initial_soc=0.6)
+    assert not np.isin(no_lp.series["pm_mode"], [1, 2, -1, -2]).any()
+
+
+def test_a_conventional_truck_cannot_take_the_hybrid_strategy():
+    with pytest.raises(InputError, match="needs a vehicle with an ISA"):
+        isasim.simulate("hmmwv", "nycc", PaperStrategy())

@@ -1,9 +1,10 @@
 """Speed and memory of the forward simulation.  Run:  python benchmarks/bench_forward.py
 
-Prints, for the conventional HMMWV over paper-combined (1400 s, dt = 0.01 s):
-compile time (fresh numba cache, in a child process), wall time per run (median of
-N after compilation), real-time factor, and peak memory (RSS of this process, and
-the Python-heap peak of one run).  Target: >= 10,000 x real time on one core.
+Prints, for the conventional HMMWV and the ISA hybrid over paper-combined (1400 s,
+dt = 0.01 s): compile time (fresh numba cache, in a child process), wall time per run
+(median of N after compilation), real-time factor, peak memory (RSS of this process,
+and the Python-heap peak of one run), and the wall time of `isasim reproduce` (a
+fresh process, so compilation included).  Target: >= 10,000 x real time on one core.
 """
 import argparse
 import os
@@ -17,9 +18,13 @@ import tracemalloc
 
 CHILD = """
 import time, isasim
-veh, cyc = isasim.load_vehicle('hmmwv'), isasim.load_cycle('paper-combined')
-first = isasim.simulate(veh, cyc).meta['wall_time_s']
-print(first, isasim.simulate(veh, cyc).meta['wall_time_s'])
+cyc = isasim.load_cycle('paper-combined')
+first = second = 0.0
+for name in ('hmmwv', 'hmmwv-isa'):
+    veh = isasim.load_vehicle(name)
+    first += isasim.simulate(veh, cyc).meta['wall_time_s']
+    second += isasim.simulate(veh, cyc).meta['wall_time_s']
+print(first, second)
 """
 
 
@@ -32,38 +37,53 @@ def compile_time():
     return first - run
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=9)
-    ap.add_argument("--cycle", default="paper-combined")
-    ap.add_argument("--vehicle", default="hmmwv")
-    args = ap.parse_args()
+def reproduce_time():
+    """Wall time [s] of `python -m isasim reproduce` in a fresh process (into a temporary folder)."""
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "isasim", "reproduce", "--out", out, "--force"],
+                       capture_output=True, text=True, check=True)
+        return time.perf_counter() - t0
 
+
+def bench(vehicle, cycle, runs):
     import isasim
-    veh = isasim.load_vehicle(args.vehicle)
-    cyc = isasim.load_cycle(args.cycle)
+    veh = isasim.load_vehicle(vehicle)
+    cyc = isasim.load_cycle(cycle)
     isasim.simulate(veh, cyc)                      # compile or load the cache
     walls = []
-    for _ in range(args.runs):
+    for _ in range(runs):
         t0 = time.perf_counter()
         res = isasim.simulate(veh, cyc)
         walls.append(time.perf_counter() - t0)
-    kernel = [isasim.simulate(veh, cyc).meta["wall_time_s"] for _ in range(args.runs)]
+    kernel = [isasim.simulate(veh, cyc).meta["wall_time_s"] for _ in range(runs)]
     tracemalloc.start()
     isasim.simulate(veh, cyc)
     _, heap_peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     duration = res.meta["duration_s"]
     med = statistics.median(walls)
-    print(f"vehicle {args.vehicle}, cycle {args.cycle}: {duration:.0f} s simulated, dt {res.meta['dt_s']} s, "
+    print(f"vehicle {vehicle}, cycle {cycle}: {duration:.0f} s simulated, dt {res.meta['dt_s']} s, "
           f"{int(duration / res.meta['dt_s'])} steps")
-    print(f"compile time (fresh cache)   : {compile_time():8.2f} s")
-    print(f"wall time per run, median {args.runs}: {med:8.4f} s  (min {min(walls):.4f}, max {max(walls):.4f})")
+    print(f"wall time per run, median {runs}: {med:8.4f} s  (min {min(walls):.4f}, max {max(walls):.4f})")
     print(f"  of which compiled loop     : {statistics.median(kernel):8.4f} s")
     print(f"real-time factor             : {duration / med:8.0f} x   (target >= 10000 x, i.e. <= "
           f"{duration / 1e4:.3f} s per run)")
     print(f"peak Python heap, one run    : {heap_peak / 2**20:8.1f} MiB")
     print(f"peak RSS of this process     : {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:8.1f} MiB")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=9)
+    ap.add_argument("--cycle", default="paper-combined")
+    ap.add_argument("--no-reproduce", action="store_true", help="skip timing `isasim reproduce`")
+    args = ap.parse_args()
+    print(f"compile time (fresh cache)   : {compile_time():8.2f} s  (both powertrains, one process)")
+    for vehicle in ("hmmwv", "hmmwv-isa"):
+        bench(vehicle, args.cycle, args.runs)
+    if not args.no_reproduce:
+        print(f"isasim reproduce, fresh process: {reproduce_time():6.1f} s  (target < 60 s; < 90 s with figures)")
 
 
 if __name__ == "__main__":

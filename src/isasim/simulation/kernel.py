@@ -113,6 +113,10 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
     engine_on_cmd = True
     mode = 0
     engine_state = ENGINE_RUNNING if omega0 > 0.0 else ENGINE_OFF
+    t_crank_max = 0.0
+    t_mot_max = 0.0
+    t_gen_max = 0.0
+    t_sustain = 0.0
     energy[27] = soc0
     energy[28] = soc0
 
@@ -173,25 +177,20 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
         t_full = brake_torque(pe, w_e, m_full * (pe.boost_na_fraction + (1.0 - pe.boost_na_fraction) * boost))
         f_brake_req = brake * pdl.brake_force_max_N
 
-        # ---- ISA limits (eqs. 4, 5: machine curve and battery power limits at the present SOC)
-        w_isa = 0.0
-        t_crank_max = 0.0
-        t_mot_max = 0.0
-        t_gen_max = 0.0
-        t_sustain = 0.0
-        if has_isa:
-            w_isa = isa_m.isa_speed(pi, w_e)
-            p_dis, p_chg = bat_m.windowed_power_limits_W(pbat, soc, v_p, v_i)
-            p_dis_raw = bat_m.discharge_power_limit_W(pbat, soc, v_p, v_i)
-            t_mot_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis - elec_on_battery_W)) * pi.ratio
-            t_gen_max = isa_m.generator_torque_limit(pi, w_isa, p_chg + elec_on_battery_W) * pi.ratio
-            t_crank_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis_raw - elec_on_battery_W)) * pi.ratio
-            if w_e > 1.0:             # generator torque whose electrical output is 1.1 x the load
-                t_sustain = min(t_gen_max, isa_m.generator_torque_limit(pi, w_isa, 1.1 * elec_on_battery_W)
-                                * pi.ratio)
-
-        # ---- power management at its decision rate
+        # ---- power management at its decision rate; the ISA limits (eqs. 4, 5: machine curve and
+        #      battery power limits at the present SOC) are evaluated there and held in between
         if k % decide_every == 0:
+            if has_isa:
+                w_isa = isa_m.isa_speed(pi, w_e)
+                p_dis, p_chg = bat_m.windowed_power_limits_W(pbat, soc, v_p, v_i)
+                p_dis_raw = bat_m.discharge_power_limit_W(pbat, soc, v_p, v_i)
+                t_mot_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis - elec_on_battery_W)) * pi.ratio
+                t_gen_max = isa_m.generator_torque_limit(pi, w_isa, p_chg + elec_on_battery_W) * pi.ratio
+                t_crank_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis_raw - elec_on_battery_W)) * pi.ratio
+                t_sustain = 0.0
+                if w_e > 1.0:         # generator torque whose electrical output is 1.1 x the load
+                    t_sustain = min(t_gen_max, isa_m.generator_torque_limit(pi, w_isa, 1.1 * elec_on_battery_W)
+                                    * pi.ratio)
             t_brake_crank = 0.0
             if braking and v > REGEN_MIN_SPEED_M_S:
                 t_brake_crank = f_brake_req * r * eta_g * eta_fd / g_all

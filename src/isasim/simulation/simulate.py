@@ -16,7 +16,7 @@ from ..vehicle import Vehicle, load_vehicle
 from . import kernel
 from .result import Result, heave_energy, kinetic_energy
 
-DEFAULT_DT_S = 0.01       # chosen by the step-convergence test (docs/MODEL.md)
+DEFAULT_DT_S = 0.02       # chosen by the step-convergence test (docs/MODEL.md)
 SAMPLE_DT_S = 0.1         # output at 10 Hz
 TEST_MODES = {"driver": 0, "fixed_pedals": 1, "neutral_coast": 2}
 

@@ -1,0 +1,123 @@
+"""Component maps: the engine's BSFC map (paper Fig. 1) and the battery power limits (Figs. 3, 4).
+
+Only look-ups of the vehicle's own maps: :func:`~isasim.components.engine.bsfc_g_kWh`
+on a speed x torque grid, the governed full-load torque
+``brake_torque(w, full_load_fuel(w))`` and
+:func:`~isasim.components.battery.module_power_limits`.
+"""
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.patches import Patch
+
+from ..components.battery import module_power_limits
+from ..components.engine import brake_torque, bsfc_g_kWh, full_load_fuel
+from ._common import RPM, keep, new_figure
+
+#: The "inefficient region" of Fig. 1: BSFC above this factor times the map's minimum.
+INEFFICIENT_FACTOR = 1.3
+
+
+def full_load_curve(engine, speed_rad_s) -> np.ndarray:
+    """Governed full-load brake torque [N*m] at each speed (the fuel limit after the rated-speed governor)."""
+    return np.array([float(brake_torque(engine, float(w), float(full_load_fuel(engine, float(w)))))
+                     for w in np.asarray(speed_rad_s, dtype=np.float64)])
+
+
+def bsfc_grid(engine, n_speed=60, n_torque=60):
+    """BSFC [g/kWh] on a grid from idle to high idle and from 2 % of peak torque to the full-load curve.
+
+    Returns ``(speed_rpm, torque_Nm, bsfc, full_load_Nm)``: 1-D axes, ``bsfc`` with shape
+    ``(n_torque, n_speed)`` (NaN above the full-load curve), and the full-load torque at
+    each grid speed.
+    """
+    w = np.linspace(engine.idle_speed_rad_s, engine.high_idle_speed_rad_s, n_speed)
+    full = full_load_curve(engine, w)
+    t_max = float(np.max(full))
+    tq = np.linspace(0.02 * t_max, t_max, n_torque)
+    bsfc = np.full((n_torque, n_speed), np.nan)
+    for j, (wj, fj) in enumerate(zip(w, full)):
+        for i, ti in enumerate(tq):
+            if ti <= fj:
+                bsfc[i, j] = bsfc_g_kWh(engine, float(wj), float(ti))
+    return w * RPM, tq, bsfc, full
+
+
+def bsfc_levels(b_min: float) -> np.ndarray:
+    """Contour levels [g/kWh]: steps of 10 near the minimum, coarser further out, up to 3 x minimum."""
+    start = 10.0 * np.floor(b_min / 10.0)
+    levels = list(np.arange(start, 1.3 * b_min, 10.0)) + list(np.arange(25.0 * np.ceil(1.3 * b_min / 25.0),
+                                                                       2.0 * b_min, 25.0))
+    levels += list(np.arange(50.0 * np.ceil(2.0 * b_min / 50.0), 3.0 * b_min + 1.0, 100.0))
+    return np.unique(np.round(levels, 6))
+
+
+def draw_bsfc_contours(ax, engine, grid=None, filled=True, label_lines=True):
+    """Draw the BSFC contours and the full-load curve on ``ax``; return (grid, minimum BSFC)."""
+    rpm, tq, bsfc, full = grid if grid is not None else bsfc_grid(engine)
+    b_min = float(np.nanmin(bsfc))
+    levels = bsfc_levels(b_min)
+    if filled:
+        cf = ax.contourf(rpm, tq, bsfc, levels=levels, cmap="viridis_r", extend="max")
+        ax.figure.colorbar(cf, ax=ax, label="BSFC (g/kWh)")
+    cs = ax.contour(rpm, tq, bsfc, levels=levels, colors="k" if filled else "0.35", linewidths=0.6)
+    if label_lines:
+        ax.clabel(cs, levels=levels[::2], fmt="%.0f", fontsize=7)
+    ax.plot(rpm, full, color="k", linewidth=2.0, label="full load")
+    return (rpm, tq, bsfc, full), b_min
+
+
+def fig1_bsfc_map(vehicle):
+    """Paper Fig. 1: BSFC map of the engine (g/kWh) over speed and torque, the full-load curve,
+    and the inefficient region (BSFC above :data:`INEFFICIENT_FACTOR` x the map minimum) hatched."""
+    engine = vehicle.engine
+    fig = new_figure(9.0, 6.0)
+    ax = fig.add_subplot()
+    (rpm, tq, bsfc, full), b_min = draw_bsfc_contours(ax, engine)
+    threshold = INEFFICIENT_FACTOR * b_min
+    ax.contourf(rpm, tq, bsfc, levels=[threshold, np.inf], colors="none", hatches=["///"])
+    ax.contour(rpm, tq, bsfc, levels=[threshold], colors="tab:red", linewidths=1.5)
+    handles, labels = ax.get_legend_handles_labels()
+    handles.append(Patch(facecolor="none", edgecolor="tab:red", hatch="///"))
+    labels.append(f"inefficient region: BSFC > {INEFFICIENT_FACTOR:g} x minimum "
+                  f"({b_min:.0f} g/kWh), i.e. > {threshold:.0f} g/kWh")
+    ax.legend(handles, labels, loc="upper right", fontsize=8, framealpha=0.9)
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("engine brake torque (N·m)")
+    ax.set_ylim(0.0, 1.05 * float(np.max(full)))
+    ax.set_title(f"Fig. 1: BSFC map of the {vehicle.name} engine")
+    keep(fig, "speed_rpm", rpm)
+    keep(fig, "torque_Nm", tq)
+    keep(fig, "bsfc_g_kWh", bsfc)
+    keep(fig, "full_load_Nm", full)
+    keep(fig, "bsfc_min_g_kWh", b_min)
+    keep(fig, "inefficient_threshold_g_kWh", threshold)
+    return fig
+
+
+def fig3_4_power_limits(vehicle, n=201):
+    """Paper Figs. 3 and 4: module charge (Fig. 3) and discharge (Fig. 4) power limits vs SOC (at rest),
+    from :func:`~isasim.components.battery.module_power_limits`; the strategy's SOC window shaded."""
+    bat = vehicle.battery
+    if bat is None:
+        raise ValueError(f"{vehicle.name} has no battery")
+    soc = np.linspace(0.0, 1.0, n)
+    p_dis, p_chg = module_power_limits(bat, soc)
+    fig = new_figure(10.0, 4.2)
+    axes = fig.subplots(1, 2, sharex=True)
+    for ax, p, fig_no, what, colour in ((axes[0], p_chg, 3, "charging", "tab:green"),
+                                        (axes[1], p_dis, 4, "discharging", "tab:orange")):
+        ax.plot(soc * 100.0, p / 1e3, color=colour, linewidth=2, label=f"{what} limit")
+        ax.axvspan(bat.soc_min * 100.0, bat.soc_max * 100.0, color="0.9", zorder=0,
+                   label=f"SOC window {bat.soc_min:.0%}-{bat.soc_max:.0%}")
+        ax.set_xlabel("state of charge (%)")
+        ax.set_ylabel(f"module {what} power limit (kW)")
+        ax.set_title(f"Fig. {fig_no}: {what} power limit, one module")
+        ax.set_xlim(0.0, 100.0)
+        ax.set_ylim(bottom=0.0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    keep(fig, "soc_pct", soc * 100.0)
+    keep(fig, "charge_limit_kW", p_chg / 1e3)
+    keep(fig, "discharge_limit_kW", p_dis / 1e3)
+    return fig

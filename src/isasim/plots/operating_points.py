@@ -1,0 +1,65 @@
+"""Engine operating points on the BSFC map (paper Figs. 13 and 14).
+
+A 2-D histogram of the time the engine spends in each speed x torque cell (colour =
+seconds; every sample counts ``sample_dt`` seconds, so the cells add up to the run's
+duration, engine-off time included at 0 rpm) over the BSFC contour lines of the map.
+"""
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.colors import LogNorm
+
+from ._common import LABELS, RPM, is_hybrid, keep, new_figure, run_label, sample_dt, series
+from .maps import INEFFICIENT_FACTOR, draw_bsfc_contours
+
+SPEED_BIN_RPM = 50.0
+TORQUE_BIN_NM = 20.0
+
+
+def _edges(lo, hi, width):
+    """Bin edges of ``width`` covering [lo, hi] (inclusive of hi)."""
+    a = width * np.floor(lo / width)
+    b = width * (np.floor(hi / width) + 1.0)
+    return np.arange(a, b + 0.5 * width, width)
+
+
+def fig13_14_operating_points(result, vehicle=None):
+    """Paper Fig. 13 (conventional) or Fig. 14 (ISA hybrid): time per engine speed x torque cell [s]."""
+    vehicle = vehicle if vehicle is not None else result.vehicle
+    engine = vehicle.engine
+    key = "isa" if is_hybrid(result) else "conventional"
+    fig_no = 14 if key == "isa" else 13
+    w = series(result, "engine_speed_rad_s") * RPM
+    tq = series(result, "engine_torque_Nm")
+    dt = sample_dt(result)
+    fig = new_figure(9.5, 6.5)
+    ax = fig.add_subplot()
+    grid, b_min = draw_bsfc_contours(ax, engine, filled=False)
+    rpm_map, tq_map = grid[0], grid[1]
+    x_edges = _edges(min(0.0, w.min()), max(w.max(), rpm_map[-1]), SPEED_BIN_RPM)
+    y_edges = _edges(min(0.0, tq.min()), max(tq.max(), tq_map[-1]), TORQUE_BIN_NM)
+    hist, _, _ = np.histogram2d(w, tq, bins=[x_edges, y_edges], weights=np.full(w.size, dt))
+    shown = np.ma.masked_less_equal(hist.T, 0.0)
+    mesh = ax.pcolormesh(x_edges, y_edges, shown, cmap="inferno_r", zorder=1,
+                         norm=LogNorm(vmin=max(dt, float(shown.min())), vmax=float(shown.max())))
+    fig.colorbar(mesh, ax=ax, label="time in cell (s)")
+    ax.axhline(0.0, color="0.5", linewidth=0.5)
+    total = float(hist.sum())
+    off = float(np.sum(w < 1.0)) * dt
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("engine brake torque (N·m)")
+    ax.set_xlim(x_edges[0], x_edges[-1])
+    ax.set_ylim(y_edges[0], y_edges[-1])
+    ax.legend([ln for ln in ax.lines if ln.get_label() == "full load"], ["full load"], loc="upper right",
+              fontsize=8)
+    ax.text(0.01, 0.99, f"{total:.0f} s in total ({off:.0f} s with the engine stopped, at 0 rpm)\n"
+            f"contours: BSFC (g/kWh), minimum {b_min:.0f}; inefficient > {INEFFICIENT_FACTOR * b_min:.0f}",
+            transform=ax.transAxes, va="top", fontsize=8,
+            bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
+    ax.set_title(f"Fig. {fig_no}: engine operating points, {LABELS[key]} ({run_label(result)})")
+    keep(fig, "speed_rpm", w)
+    keep(fig, "torque_Nm", tq)
+    keep(fig, "speed_edges_rpm", x_edges)
+    keep(fig, "torque_edges_Nm", y_edges)
+    keep(fig, "time_per_cell_s", hist)
+    return fig

@@ -1,0 +1,130 @@
+"""Which figures are drawn for a reproduce job and for a single run, their captions, and writing them."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ._common import is_hybrid
+from .energy import ablation_bars, energy_flow
+from .maps import INEFFICIENT_FACTOR, fig1_bsfc_map, fig3_4_power_limits
+from .operating_points import fig13_14_operating_points
+from .traces import REGEN_PAD_S, fig9_speed, fig10_power, fig11_engine_isa, fig12_regen_zoom, fig15_fuel_soc
+
+#: Figure file stem -> caption (used by the HTML report).
+CAPTIONS = {
+    "fig01_bsfc_map": "Paper Fig. 1: brake specific fuel consumption of the engine model (the scaled "
+                      "ADVISOR FC_CI119 map through the Willans torque table), with the governed full-load "
+                      f"curve; hatched: the inefficient region, BSFC above {INEFFICIENT_FACTOR:g} x the map minimum.",
+    "fig03_04_power_limits": "Paper Figs. 3 and 4: charge and discharge power limits of one 12 Ah VRLA module "
+                             "at rest vs SOC (ADVISOR ESS_PB12 data, voltage-limit rule); shaded: the power "
+                             "management's SOC window.",
+    "fig09_speed": "Paper Fig. 9: the schedule and the simulated vehicle speed of each powertrain.",
+    "fig10_power": "Paper Fig. 10: the driver's power request, the engine power and the ISA power at the "
+                   "crankshaft (ISA positive as a motor, negative as a generator).",
+    "fig11_engine_isa": "Paper Fig. 11: (a) engine speed (the hybrid's engine stops at rest), (b) engine "
+                        "torque of both powertrains, (c) ISA torque, (d) battery SOC.",
+    "fig12_regen_zoom": "Paper Fig. 12: one braking event: the braking stretch with the most regenerative "
+                        f"ISA energy (brake pressed, ISA generating), padded by {REGEN_PAD_S:g} s.",
+    "fig13_operating_points_conventional": "Paper Fig. 13: engine operating points of the conventional "
+                                           "truck: time spent per 50 rpm x 20 N·m cell over the BSFC contours.",
+    "fig14_operating_points_isa": "Paper Fig. 14: engine operating points of the ISA hybrid (engine-off "
+                                  "time at 0 rpm), same cells and contours as Fig. 13.",
+    "fig15_fuel_soc": "Paper Fig. 15: cumulative fuel (trapezoid of the sampled fuel rate) and the hybrid's "
+                      "SOC; the hybrid run is charge-balanced (final SOC = initial SOC).",
+    "energy_flow": "Where the fuel energy goes: the terms of each run's energy audit (they add up to the "
+                   "fuel energy, marked by the black tick, to the audit residual).  Not a figure of the paper.",
+    "table3_ablation": "Table 3 as bars: the share of the fuel saving attributed to each function of the "
+                       "power management, isasim beside the paper, and the absolute contributions.",
+}
+
+#: Every figure of the reproduce job, in report order.
+REPRODUCE_STEMS = tuple(CAPTIONS)
+
+
+def reproduce_builders(results: dict, report: dict | None):
+    """``[(stem, builder)]`` for a reproduce job's results (run key -> Result); only what the runs allow."""
+    conv, isa = results.get("conventional"), results.get("isa")
+    out = []
+    any_run = conv or isa
+    if any_run is not None:
+        out.append(("fig01_bsfc_map", lambda: fig1_bsfc_map(any_run.vehicle)))
+    if isa is not None:
+        out.append(("fig03_04_power_limits", lambda: fig3_4_power_limits(isa.vehicle)))
+    if any_run is not None:
+        out.append(("fig09_speed", lambda: fig9_speed(conv, isa)))
+    if isa is not None:
+        out.append(("fig10_power", lambda: fig10_power(isa)))
+    if any_run is not None:
+        out.append(("fig11_engine_isa", lambda: fig11_engine_isa(conv, isa)))
+    if isa is not None:
+        out.append(("fig12_regen_zoom", lambda: fig12_regen_zoom(isa)))
+    if conv is not None:
+        out.append(("fig13_operating_points_conventional", lambda: fig13_14_operating_points(conv)))
+    if isa is not None:
+        out.append(("fig14_operating_points_isa", lambda: fig13_14_operating_points(isa)))
+    if any_run is not None:
+        out.append(("fig15_fuel_soc", lambda: fig15_fuel_soc(conv, isa)))
+    if results:
+        out.append(("energy_flow", lambda: energy_flow(results)))
+    if report and "table3" in report and conv is not None and isa is not None:
+        out.append(("table3_ablation", lambda: ablation_bars(report)))
+    return out
+
+
+def run_stems(hybrid: bool) -> tuple:
+    """The figure stems of a single run (``isasim run --plot``)."""
+    if hybrid:
+        return ("fig03_04_power_limits", "fig09_speed", "fig10_power", "fig11_engine_isa", "fig12_regen_zoom",
+                "fig14_operating_points_isa", "fig15_fuel_soc", "energy_flow")
+    return ("fig09_speed", "fig13_operating_points_conventional", "fig15_fuel_soc", "energy_flow")
+
+
+def run_builders(result):
+    """``[(stem, builder)]`` for one run: speed, operating points, fuel, energy; ISA figures for a hybrid."""
+    hybrid = is_hybrid(result)
+    conv, isa = (None, result) if hybrid else (result, None)
+    table = {
+        "fig03_04_power_limits": lambda: fig3_4_power_limits(result.vehicle),
+        "fig09_speed": lambda: fig9_speed(conv, isa),
+        "fig10_power": lambda: fig10_power(result),
+        "fig11_engine_isa": lambda: fig11_engine_isa(None, result),
+        "fig12_regen_zoom": lambda: fig12_regen_zoom(result),
+        "fig13_operating_points_conventional": lambda: fig13_14_operating_points(result),
+        "fig14_operating_points_isa": lambda: fig13_14_operating_points(result),
+        "fig15_fuel_soc": lambda: fig15_fuel_soc(conv, isa),
+        "energy_flow": lambda: energy_flow({"isa" if hybrid else "conventional": result}),
+    }
+    return [(stem, table[stem]) for stem in run_stems(hybrid)]
+
+
+def figure_files(stems) -> list[str]:
+    """File names (PNG and SVG) of the figure stems."""
+    return [f"{stem}{ext}" for stem in stems for ext in (".png", ".svg")]
+
+
+def save_figure(fig, out_dir, stem) -> list[Path]:
+    """Write ``fig`` as ``out_dir/stem.png`` (120 dpi) and ``out_dir/stem.svg``; return both paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    png, svg = out / f"{stem}.png", out / f"{stem}.svg"
+    fig.savefig(png, dpi=120, metadata={"Software": None})
+    fig.savefig(svg, metadata={"Date": None})
+    return [png, svg]
+
+
+def write_figures(builders, out_dir, log=None) -> dict:
+    """Build and save each figure in turn (one in memory at a time); return stem -> [png, svg].
+
+    A figure whose data do not allow it (e.g. no regenerative braking for Fig. 12) is
+    skipped with a note to ``log``.
+    """
+    written = {}
+    for stem, build in builders:
+        try:
+            fig = build()
+        except ValueError as exc:
+            if log:
+                log(f"figure {stem} skipped: {exc}\n")
+            continue
+        written[stem] = save_figure(fig, out_dir, stem)
+        fig.clear()
+    return written

@@ -1,0 +1,56 @@
+"""Experiments behind docs/MODEL.md section 9 (why our Table 2 gain and Table 3 split differ).
+
+Run:  python tools/experiments_table3.py     (about 30 s; prints the figures quoted there)
+"""
+import numpy as np
+
+import isasim
+from isasim.simulation.charge_balance import simulate_charge_balanced
+from isasim.strategies import PaperStrategy
+
+CYCLE = "paper-combined"
+
+
+def fuel(vehicle, strategy=None):
+    if strategy is None:
+        return isasim.simulate(vehicle, CYCLE).summary()["fuel_kg"]
+    return simulate_charge_balanced(vehicle, CYCLE, strategy).summary()["fuel_kg"]
+
+
+def main():
+    conv = isasim.load_vehicle("hmmwv")
+    hyb = isasim.load_vehicle("hmmwv-isa")
+    run = isasim.simulate(conv, CYCLE)
+    s = run.series
+    stopped = s["speed_m_s"] < 0.01
+    print(f"E1 idle at stops (conventional): {stopped.sum() * 0.1:.0f} s stopped, "
+          f"{s['fuel_rate_kg_s'][stopped].mean() * 1e3:.2f} g/s, "
+          f"{s['fuel_rate_kg_s'][stopped].sum() * 0.1:.4f} kg "
+          f"(converter load at idle {s['pump_torque_Nm'][stopped].mean():.0f} N*m)")
+    lp = [("full strategy", PaperStrategy()),
+          ("no load point", PaperStrategy(load_point=False)),
+          ("no load point, no regen", PaperStrategy(load_point=False, regen=False))]
+    for label, veh in (("lock-up released on braking (default)", hyb),
+                       ("lock-up held while braking", hyb.modified({"transmission": {"lockup_while_braking": True}}))):
+        f = [fuel(veh, st) for _, st in lp]
+        print(f"E2 {label}: fuel {f[0]:.4f} / {f[1]:.4f} / {f[2]:.4f} kg ({', '.join(n for n, _ in lp)}); "
+              f"regen worth {f[2] - f[1]:.4f} kg with the battery at the bottom of the window, "
+              f"{fuel(veh, PaperStrategy(regen=False)) - f[0]:.4f} kg with the full strategy")
+    bal = simulate_charge_balanced(hyb, CYCLE)
+    m = bal.series["pm_mode"]
+    traction = np.isin(m, [0, 1, 2, -1, -2])
+    print(f"E3 modes in traction (balanced run, SOC {bal.summary()['soc_initial']:.3f}): "
+          + ", ".join(f"{k}: {np.count_nonzero(m[traction] == k) / traction.sum() * 100:.1f} %"
+                      for k in (2, 1, 0, -1, -2)))
+    f_conv = fuel(conv)
+    f_alt = fuel(conv.modified({"accessories": {"alternator_efficiency": 0.85}}))
+    f_off = fuel(hyb, PaperStrategy(shutoff=False, regen=False, load_point=False))
+    f_hyb = bal.summary()["fuel_kg"]
+    print(f"E4 alternator: conventional {f_conv:.4f} kg; with an 85 % alternator {f_alt:.4f} kg "
+          f"({100 * (1 - f_alt / f_conv):.2f} %); hybrid with every function off {f_off:.4f} kg; "
+          f"hybrid {f_hyb:.4f} kg: gain {100 * (f_conv / f_hyb - 1):.2f} % in MPG, "
+          f"{100 * (f_alt / f_hyb - 1):.2f} % against the 85 %-alternator truck")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,4 +1,4 @@
-"""Command line: ``isasim run | cycles | vehicles | reproduce`` (also ``python -m isasim``).
+"""Command line: ``isasim run | cycles | vehicles | reproduce | plot`` (also ``python -m isasim``).
 
 ``main(argv)`` returns the exit code: 0 on success, 2 for bad input (an
 :class:`~isasim.errors.InputError`, a missing file, an unwritable ``--out``, an
@@ -27,14 +27,20 @@ EXIT_OK = 0
 EXIT_INPUT = 2
 
 RUN_FILES = ("timeseries.csv", "summary.json")
+FIGURES_DIR = "figures"
 
 
 # ------------------------------------------------------------------ commands
 def cmd_run(args) -> int:
     dt = _parse_dt(args.dt)
+    if args.plot and args.out is None:
+        raise InputError("--plot needs --out DIR (the figures are written to DIR/figures)")
     if args.out is not None:
         check_outputs(args.out, RUN_FILES, args.force)      # before any work
     vehicle = load_vehicle(args.vehicle)
+    if args.plot:
+        from .plots.sets import figure_files, run_stems
+        check_outputs(Path(args.out) / FIGURES_DIR, figure_files(run_stems(vehicle.is_hybrid)), args.force)
     cycle = load_cycle(args.cycle)
     result = simulate(vehicle, cycle, dt_s=dt)
     summary = jsonable(result.summary())
@@ -42,6 +48,11 @@ def cmd_run(args) -> int:
         for path in write_outputs(args.out, {"timeseries.csv": result.to_dataframe(),
                                              "summary.json": summary}, args.force):
             _note(f"wrote {path}")
+    if args.plot:
+        from .plots.sets import run_builders, write_figures
+        figures = write_figures(run_builders(result), Path(args.out) / FIGURES_DIR,
+                                log=lambda text: _note(text.rstrip()))
+        _note(f"wrote {len(figures)} figures (PNG and SVG) into {Path(args.out) / FIGURES_DIR}")
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
@@ -63,13 +74,29 @@ def cmd_vehicles(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import reproduce        # looked up at call time so it can be swapped in tests
+    from .figures_job import reproduce_with_figures   # it looks reproduce() up at call time (tests swap it)
 
-    report = reproduce(args.out, args.force)
+    report = reproduce_with_figures(args.out, args.force)
     print(format_table(table2_rows(report)))
     print()
     print(format_table(table3_rows(report)))
     _note(f"wrote {Path(args.out) / 'summary.json'} and the time series")
+    if report.get("report_html") is not None:
+        _note(f"wrote {report['report_html']} and {len(report['figures'])} figures (PNG and SVG) "
+              f"into {Path(args.out) / FIGURES_DIR}")
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    from .plots.saved import load_saved
+    from .plots.sets import figure_files, reproduce_builders, run_builders, write_figures
+
+    kind, results, report = load_saved(args.result_dir, args.vehicle)
+    builders = reproduce_builders(results, report) if kind == "reproduce" else run_builders(results["run"])
+    out = Path(args.result_dir) / FIGURES_DIR
+    check_outputs(out, figure_files([stem for stem, _ in builders]), args.force)
+    figures = write_figures(builders, out, log=lambda text: _note(text.rstrip()))
+    _note(f"wrote {len(figures)} figures (PNG and SVG) into {out}")
     return EXIT_OK
 
 
@@ -131,7 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n"
                "  isasim run --vehicle hmmwv --cycle udds\n"
                "  isasim cycles\n"
-               "  isasim reproduce --out results\n\n"
+               "  isasim reproduce --out results\n"
+               "  isasim plot results\n\n"
                "Run 'isasim COMMAND --help' for the options of a command.")
     parser.add_argument("--version", action="version", version=f"isasim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -143,10 +171,11 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n"
                "  isasim run --vehicle hmmwv --cycle udds\n"
                "  isasim run --vehicle my_truck.toml --cycle my_route.csv --json\n"
-               "  isasim run --vehicle hmmwv --cycle paper-combined --out results/ --force\n\n"
-               "--out writes DIR/timeseries.csv and DIR/summary.json; existing files are\n"
-               "only overwritten with --force.  See 'isasim vehicles' and 'isasim cycles'\n"
-               "for the packaged names.")
+               "  isasim run --vehicle hmmwv --cycle paper-combined --out results/ --force\n"
+               "  isasim run --vehicle hmmwv-isa --cycle udds --out results/ --plot\n\n"
+               "--out writes DIR/timeseries.csv and DIR/summary.json (--plot: and the figures\n"
+               "in DIR/figures); existing files are only overwritten with --force.  See\n"
+               "'isasim vehicles' and 'isasim cycles' for the packaged names.")
     p.add_argument("--vehicle", required=True, metavar="NAME_OR_TOML",
                    help="packaged vehicle name or path to a vehicle TOML file")
     p.add_argument("--cycle", required=True, metavar="NAME_OR_CSV",
@@ -155,6 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true",
                    help="print the full summary as one JSON object (and nothing else) on stdout")
     p.add_argument("--out", metavar="DIR", help="write timeseries.csv and summary.json into DIR")
+    p.add_argument("--plot", action="store_true",
+                   help="also draw the figures of this run into DIR/figures (needs --out)")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     p.set_defaults(func=cmd_run)
 
@@ -176,14 +207,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "reproduce", formatter_class=_Formatter, help="reproduce the paper's Tables 2 and 3",
-        description=_wrap("Reproduce the paper's Table 2: run the conventional hmmwv on paper-combined "
-                          "and compare fuel and fuel economy with the paper (3.143 kg, 9.54 MPG)."),
+        description=_wrap("Reproduce the paper's Tables 2 and 3: run the conventional hmmwv and the "
+                          "hmmwv-isa (with each power-management function switched off in turn) on "
+                          "paper-combined, compare fuel, fuel economy and the attribution of the saving "
+                          "with the paper, and draw the paper's figures into a self-contained HTML report."),
         epilog="example:\n  isasim reproduce --out results\n\n"
-               "Writes DIR/summary.json and DIR/conventional_timeseries.csv; existing files\n"
-               "are only overwritten with --force.")
+               "Writes DIR/summary.json, DIR/<run>_timeseries.csv, DIR/figures/*.png|svg and\n"
+               "DIR/report.html; existing files are only overwritten with --force.")
     p.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR", help="output directory (default: %(default)s)")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser(
+        "plot", formatter_class=_Formatter, help="redraw the figures of a saved run directory",
+        description=_wrap("Redraw the figures from a saved directory: an 'isasim reproduce' directory "
+                          "(summary.json with the runs and <run>_timeseries.csv) or an 'isasim run --out' "
+                          "directory (summary.json and timeseries.csv).  The maps come from the vehicle "
+                          "named in the summary (or --vehicle)."),
+        epilog="examples:\n  isasim plot isasim-out\n  isasim plot results/ --force\n"
+               "  isasim plot runs/a --vehicle my_truck.toml\n\n"
+               "Writes RESULT_DIR/figures/*.png and *.svg; existing files are only\n"
+               "overwritten with --force.")
+    p.add_argument("result_dir", metavar="RESULT_DIR", help="directory written by 'isasim reproduce' or 'isasim run --out'")
+    p.add_argument("--vehicle", metavar="NAME_OR_TOML",
+                   help="vehicle for the maps (default: the one named in summary.json)")
+    p.add_argument("--force", action="store_true", help="overwrite existing figures")
+    p.set_defaults(func=cmd_plot)
     return parser
 
 

@@ -66,10 +66,12 @@ TABLE3 = (
 DEFAULT_OUT_DIR = "isasim-out"
 
 
-def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, log=None) -> dict:
+def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, log=None, results_out: dict | None = None) -> dict:
     """Run every entry of :data:`RUNS`, write the results to ``out_dir`` and return summary.json's content.
 
     ``log(text)`` receives progress text (default: written to ``sys.stderr``).
+    ``results_out``, if given, is filled with run key -> :class:`~isasim.Result` (its
+    ``meta["reproduce_wall_time_s"]`` the run's wall time), e.g. for the figures.
     Raises :class:`InputError` if an output file exists and ``force`` is false,
     or ``out_dir`` cannot be created or written; nothing is written then.
     """
@@ -92,6 +94,9 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, log=None) -> dict:
         else:
             result = simulate_charge_balanced(veh, cycle, strategy)
         log(f"{time.perf_counter() - start:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
+        if results_out is not None:
+            result.meta["reproduce_wall_time_s"] = time.perf_counter() - start
+            results_out[key] = result
         runs[key] = jsonable(result.summary())
         files[f"{key}_timeseries.csv"] = result.to_dataframe()
 

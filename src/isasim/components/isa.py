@@ -47,7 +47,7 @@ from ..units import RPM_TO_RAD_S
 EFFICIENCY_MIN = 0.5
 EFFICIENCY_MAX = 0.97
 FADE_FRACTION = 0.05      # torque fades to zero over the last 5 % of the speed range
-BISECTION_STEPS = 24      # torque resolution T_max / 2^24 (7 uN*m for 120 N*m)
+BISECTION_STEPS = 16      # torque resolution T_max / 2^16 (2 mN*m for 120 N*m)
 
 
 class IsaParams(NamedTuple):

@@ -7,6 +7,7 @@ residual), the ablation bars Table 3's shares beside the paper's.
 from __future__ import annotations
 
 import numpy as np
+from matplotlib import colormaps
 
 from ._common import keep, new_figure
 
@@ -55,8 +56,8 @@ def energy_flow(results: dict):
     names = list(results)
     fig = new_figure(12.0, 1.6 + 0.9 * len(names))
     ax = fig.add_subplot()
-    colours = dict(zip(AUDIT_TERMS, [*(f"C{i}" for i in range(10)), "tab:olive", "tab:cyan", "0.6",
-                                     "0.3", "gold", "navy", "lime"]))
+    palette = colormaps["tab20"]
+    colours = {term: palette(i % 20) for i, term in enumerate(AUDIT_TERMS)}
     used = {}
     for row, name in enumerate(names):
         terms = audit_terms(results[name])

@@ -186,9 +186,12 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
                 p_dis_raw = bat_m.discharge_power_limit_W(pbat, soc, v_p, v_i)
                 t_mot_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis - elec_on_battery_W)) * pi.ratio
                 t_gen_max = isa_m.generator_torque_limit(pi, w_isa, p_chg + elec_on_battery_W) * pi.ratio
-                t_crank_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis_raw - elec_on_battery_W)) * pi.ratio
+                t_crank_max = 0.0
+                if engine_state != ENGINE_RUNNING:
+                    t_crank_max = isa_m.motor_torque_limit(pi, w_isa, max(0.0, p_dis_raw - elec_on_battery_W)) \
+                        * pi.ratio
                 t_sustain = 0.0
-                if w_e > 1.0:         # generator torque whose electrical output is 1.1 x the load
+                if w_e > 1.0 and soc <= pbat.soc_min:   # generator torque giving 1.1 x the electrical load
                     t_sustain = min(t_gen_max, isa_m.generator_torque_limit(pi, w_isa, 1.1 * elec_on_battery_W)
                                     * pi.ratio)
             t_brake_crank = 0.0

@@ -1,0 +1,359 @@
+"""Figures: each figure plots exactly the Result's arrays (or the vehicle's maps), with units on every axis.
+
+A short pair of runs over NYCC (598 s: stops, engine shut-offs, braking with
+regeneration) keeps this quick.
+"""
+import json
+import re
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+import isasim
+import isasim.reproduce as rep
+from isasim.cli import main
+from isasim.components.battery import module_power_limits
+from isasim.components.engine import bsfc_g_kWh
+from isasim.plots import (INEFFICIENT_FACTOR, ablation_bars, energy_flow, fig1_bsfc_map, fig3_4_power_limits,
+                          fig9_speed, fig10_power, fig11_engine_isa, fig12_regen_zoom, fig13_14_operating_points,
+                          fig15_fuel_soc, regen_window, save_figure)
+from isasim.plots.maps import full_load_curve
+from isasim.plots.saved import load_saved
+from isasim.units import MPH_TO_M_S, RAD_S_TO_RPM
+
+CYCLE = "nycc"
+UNIT = re.compile(r"[\(\[][^\)\]]+[\)\]]")
+
+
+@pytest.fixture(scope="module")
+def conv():
+    return isasim.simulate(isasim.load_vehicle("hmmwv"), CYCLE)
+
+
+@pytest.fixture(scope="module")
+def isa():
+    return isasim.simulate(isasim.load_vehicle("hmmwv-isa"), CYCLE)
+
+
+# ------------------------------------------------------------------ helpers
+def lines_by_label(fig):
+    """label -> [Line2D] over all axes of the figure."""
+    out = {}
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            out.setdefault(line.get_label(), []).append(line)
+    return out
+
+
+def legend_labels(fig):
+    return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+
+
+def _numeric(text):
+    try:
+        float(text.replace("\u2212", "-"))
+        return True
+    except ValueError:
+        return False
+
+
+def assert_axes_have_units(fig):
+    """Every axis label names its unit in brackets or parentheses; categorical axes (text ticks) excepted."""
+    fig.canvas.draw()
+    for ax in fig.axes:
+        if not ax.has_data() and not hasattr(ax, "_colorbar"):
+            continue
+        if hasattr(ax, "_colorbar"):          # a colour bar: its one label
+            label = ax.get_ylabel() or ax.get_xlabel()
+            assert UNIT.search(label), f"colour bar label {label!r} without a unit"
+            continue
+        for name, label, ticks in (("x", ax.get_xlabel(), ax.get_xticklabels()),
+                                   ("y", ax.get_ylabel(), ax.get_yticklabels())):
+            texts = [t.get_text() for t in ticks if t.get_text()]
+            if texts and not all(_numeric(t) for t in texts):
+                continue                      # categorical axis: the tick labels name the categories
+            assert UNIT.search(label), f"{ax.get_title()!r}: {name} label {label!r} without a unit"
+
+
+def title_text(fig):
+    return " ".join([fig.get_suptitle()] + [ax.get_title() for ax in fig.axes])
+
+
+def s(result, name):
+    return np.asarray(result.series[name], dtype=float)
+
+
+# ------------------------------------------------------------------ maps
+def test_fig1_bsfc_map(conv):
+    veh = conv.vehicle
+    fig = fig1_bsfc_map(veh)
+    assert isinstance(fig, Figure)
+    assert "Fig. 1" in title_text(fig)
+    assert_axes_have_units(fig)
+    d = fig.isasim_data
+    rpm, tq, bsfc = d["speed_rpm"], d["torque_Nm"], d["bsfc_g_kWh"]
+    rng = np.random.default_rng(1)
+    for _ in range(20):                      # the map plotted is the engine's own BSFC
+        i, j = rng.integers(tq.size), rng.integers(rpm.size)
+        expect = bsfc_g_kWh(veh.engine, rpm[j] / RAD_S_TO_RPM, tq[i])
+        if np.isnan(bsfc[i, j]):
+            assert tq[i] > d["full_load_Nm"][j]          # blank only above the full-load curve
+        else:
+            assert bsfc[i, j] == pytest.approx(expect)
+    full = lines_by_label(fig)["full load"][0]
+    np.testing.assert_allclose(full.get_ydata(), full_load_curve(veh.engine, rpm / RAD_S_TO_RPM))
+    assert float(d["inefficient_threshold_g_kWh"]) == pytest.approx(INEFFICIENT_FACTOR * np.nanmin(bsfc))
+    assert any(f"{INEFFICIENT_FACTOR:g} x minimum" in t for t in legend_labels(fig))
+
+
+def test_fig3_4_power_limits(isa):
+    bat = isa.vehicle.battery
+    fig = fig3_4_power_limits(isa.vehicle)
+    assert "Fig. 3" in title_text(fig) and "Fig. 4" in title_text(fig)
+    assert_axes_have_units(fig)
+    lines = lines_by_label(fig)
+    soc = lines["charging limit"][0].get_xdata() / 100.0
+    p_dis, p_chg = module_power_limits(bat, soc)
+    np.testing.assert_allclose(lines["charging limit"][0].get_ydata(), p_chg / 1e3)
+    np.testing.assert_allclose(lines["discharging limit"][0].get_ydata(), p_dis / 1e3)
+    with pytest.raises(ValueError):
+        fig3_4_power_limits(isasim.load_vehicle("hmmwv"))
+
+
+# ------------------------------------------------------------------ time histories
+def test_fig9_speed(conv, isa):
+    fig = fig9_speed(conv, isa)
+    assert "Fig. 9" in title_text(fig)
+    assert_axes_have_units(fig)
+    labels = legend_labels(fig)
+    assert any("conventional" in t for t in labels) and any("ISA" in t for t in labels)
+    lines = lines_by_label(fig)
+    for r, label in ((conv, "simulated, conventional"), (isa, "simulated, ISA hybrid")):
+        (line,) = lines[label]
+        np.testing.assert_array_equal(line.get_xdata(), s(r, "time_s"))
+        np.testing.assert_allclose(line.get_ydata(), s(r, "speed_m_s") / 0.44704)
+    schedules = lines["schedule"]
+    assert len(schedules) == 2
+    for line, r in zip(schedules, (conv, isa)):
+        np.testing.assert_allclose(line.get_ydata(), s(r, "schedule_speed_m_s") / MPH_TO_M_S)
+    single = fig9_speed(conv, None)                      # one powertrain alone
+    assert len(lines_by_label(single)["schedule"]) == 1
+    with pytest.raises(ValueError):
+        fig9_speed(None, None)
+
+
+def test_fig10_power(isa):
+    fig = fig10_power(isa)
+    assert "Fig. 10" in title_text(fig)
+    assert_axes_have_units(fig)
+    lines = lines_by_label(fig)
+    for label, col in (("driver's power request", "driver_power_request_W"), ("engine power", "engine_power_W"),
+                       ("ISA power (+ motor, - generator)", "isa_power_W")):
+        np.testing.assert_allclose(lines[label][0].get_ydata(), s(isa, col) / 1e3)
+        np.testing.assert_array_equal(lines[label][0].get_xdata(), s(isa, "time_s"))
+
+
+def test_fig11_engine_isa(conv, isa):
+    fig = fig11_engine_isa(conv, isa)
+    assert "Fig. 11" in title_text(fig)
+    assert_axes_have_units(fig)
+    axes = [ax for ax in fig.axes if ax.get_lines()]
+    assert len(axes) == 4
+    for k, (col, scale) in enumerate((("engine_speed_rad_s", RAD_S_TO_RPM), ("engine_torque_Nm", 1.0))):
+        by_label = {ln.get_label(): ln for ln in axes[k].get_lines()}
+        assert {"conventional", "ISA hybrid"} <= set(by_label)
+        np.testing.assert_allclose(by_label["conventional"].get_ydata(), s(conv, col) * scale)
+        np.testing.assert_allclose(by_label["ISA hybrid"].get_ydata(), s(isa, col) * scale)
+    isa_torque = [ln for ln in axes[2].get_lines() if ln.get_label() == "ISA hybrid"][0]
+    np.testing.assert_allclose(isa_torque.get_ydata(), s(isa, "isa_torque_Nm"))
+    soc = [ln for ln in axes[3].get_lines() if ln.get_label() == "ISA hybrid"][0]
+    np.testing.assert_allclose(soc.get_ydata(), s(isa, "soc") * 100.0)
+    # the hybrid's engine stops at rest; the conventional one idles
+    assert s(isa, "engine_speed_rad_s").min() < 1.0 < s(conv, "engine_speed_rad_s").min()
+
+
+def _braking_stretches(r):
+    """(start, stop) sample indices of runs with the brake pressed and the ISA generating (test's own loop)."""
+    mask = (s(r, "brake_pedal") > 0) & (s(r, "isa_torque_Nm") < 0)
+    out, start = [], None
+    for i, m in enumerate(mask):
+        if m and start is None:
+            start = i
+        if not m and start is not None:
+            out.append((start, i))
+            start = None
+    if start is not None:
+        out.append((start, mask.size))
+    return out
+
+
+def test_fig12_regen_zoom(isa):
+    t = s(isa, "time_s")
+    stretches = _braking_stretches(isa)
+    assert stretches, "NYCC should regenerate"
+    p = -s(isa, "isa_power_W")
+    best = max(stretches, key=lambda ab: (p[ab[0]:ab[1]].sum(), ab[1] - ab[0]))
+    t0, t1 = regen_window(isa)
+    assert t0 == pytest.approx(max(t[0], t[best[0]] - 5.0))
+    assert t1 == pytest.approx(min(t[-1], t[best[1] - 1] + 5.0))
+
+    fig = fig12_regen_zoom(isa)
+    assert "Fig. 12" in title_text(fig)
+    assert_axes_have_units(fig)
+    sel = (t >= t0) & (t <= t1)
+    lines = lines_by_label(fig)
+    np.testing.assert_array_equal(lines["ISA torque"][0].get_xdata(), t[sel])
+    np.testing.assert_allclose(lines["ISA torque"][0].get_ydata(), s(isa, "isa_torque_Nm")[sel])
+    np.testing.assert_allclose(lines["SOC"][0].get_ydata(), s(isa, "soc")[sel] * 100.0)
+    np.testing.assert_allclose(lines["simulated, ISA hybrid"][0].get_ydata(), s(isa, "speed_m_s")[sel] / MPH_TO_M_S)
+    assert lines["ISA torque"][0].get_ydata().min() < 0.0          # it does regenerate in the window
+
+    fig = fig12_regen_zoom(isa, window=(100.0, 130.0))
+    x = lines_by_label(fig)["ISA torque"][0].get_xdata()
+    assert x[0] >= 100.0 and x[-1] <= 130.0
+    with pytest.raises(ValueError):
+        fig12_regen_zoom(isa, window=(5000.0, 6000.0))
+
+
+@pytest.mark.parametrize("which", ["conv", "isa"])
+def test_fig13_14_operating_points(which, conv, isa):
+    r = conv if which == "conv" else isa
+    fig = fig13_14_operating_points(r)
+    assert ("Fig. 13" if which == "conv" else "Fig. 14") in title_text(fig)
+    assert_axes_have_units(fig)
+    d = fig.isasim_data
+    np.testing.assert_allclose(d["speed_rpm"], s(r, "engine_speed_rad_s") * RAD_S_TO_RPM)
+    np.testing.assert_allclose(d["torque_Nm"], s(r, "engine_torque_Nm"))
+    # the time spent adds up to the run's duration (every sample is counted once)
+    assert d["time_per_cell_s"].sum() == pytest.approx(r.meta["duration_s"], rel=1e-9)
+    assert d["time_per_cell_s"].sum() == pytest.approx(r.summary()["duration_s"], rel=1e-9)
+    # and the plotted mesh is that histogram
+    mesh = [c for ax in fig.axes for c in ax.collections if hasattr(c, "get_array") and c.get_array() is not None
+            and np.ma.getdata(c.get_array()).size == d["time_per_cell_s"].size]
+    assert mesh and np.ma.sum(mesh[0].get_array()) == pytest.approx(r.meta["duration_s"], rel=1e-9)
+
+
+def test_fig15_fuel_soc(conv, isa):
+    fig = fig15_fuel_soc(conv, isa)
+    assert "Fig. 15" in title_text(fig)
+    assert_axes_have_units(fig)
+    labels = legend_labels(fig)
+    assert any(t.startswith("conventional") for t in labels) and any(t.startswith("ISA hybrid") for t in labels)
+    fuel_lines = [ln for ln in fig.axes[0].get_lines()]
+    assert len(fuel_lines) == 2
+    for line, r in zip(fuel_lines, (conv, isa)):
+        t, f = s(r, "time_s"), s(r, "fuel_rate_kg_s")
+        np.testing.assert_allclose(line.get_ydata()[1:], np.cumsum(np.diff(t) * 0.5 * (f[1:] + f[:-1])))
+        assert line.get_ydata()[-1] == pytest.approx(r.summary()["fuel_kg"], rel=0.01)
+    soc = [ln for ln in fig.axes[1].get_lines()]
+    assert len(soc) == 1
+    np.testing.assert_allclose(soc[0].get_ydata(), s(isa, "soc") * 100.0)
+
+
+# ------------------------------------------------------------------ energy and Table 3
+def test_energy_flow(conv, isa):
+    fig = energy_flow({"conventional": conv, "isa": isa})
+    assert_axes_have_units(fig)
+    sums = {"conventional": 0.0, "isa": 0.0}
+    for ax in fig.axes:
+        for patch in ax.patches:
+            name, term, width = patch.isasim_term
+            assert patch.get_width() == pytest.approx(abs(width))
+            sums[name] += width
+    for name, r in (("conventional", conv), ("isa", isa)):
+        audit = r.energy_audit()
+        fuel_MJ = audit["fuel_J"] / 1e6
+        # the segments add up to the fuel energy, to the audit's residual
+        assert abs(sums[name] - fuel_MJ) <= abs(audit["residual_J"]) / 1e6 + 1e-9 * fuel_MJ
+        assert abs(sums[name] - fuel_MJ) <= 1e-3 * fuel_MJ
+        assert fig.isasim_data[f"{name} fuel_MJ"] == pytest.approx(fuel_MJ)
+        np.testing.assert_allclose(fig.isasim_data[name].sum(), sums[name])
+    assert "fuel energy" in legend_labels(fig)
+    hybrid_terms = fig.isasim_data["isa term_names"]
+    assert "isa_loss_J" in hybrid_terms and "isa_loss_J" not in fig.isasim_data["conventional term_names"]
+
+
+def fake_report():
+    runs = {"conventional": {"fuel_kg": 3.0, "mpg": 10.0}, "isa": {"fuel_kg": 2.9, "mpg": 10.5},
+            "no_shutoff": {"fuel_kg": 2.95}, "no_regen": {"fuel_kg": 2.92}, "no_load_point": {"fuel_kg": 2.93}}
+    return {"table2": rep.table2(runs), "table3": rep.table3(runs), "paper": rep.PAPER, "runs": runs}
+
+
+def test_ablation_bars():
+    report = fake_report()
+    fig = ablation_bars(report)
+    assert_axes_have_units(fig)
+    ax_s, ax_k = fig.axes[:2]
+    t3, paper = report["table3"], report["paper"]["table3"]
+    keys = ("shutoff_pct", "regen_pct", "load_point_pct", "interaction_pct")
+    heights = [p.get_height() for p in ax_s.patches]
+    ours, theirs = heights[:4], heights[4:]
+    np.testing.assert_allclose(ours, [t3[k] for k in keys], atol=1e-9)
+    assert ours[:3] == pytest.approx([50.0, 20.0, 30.0])
+    np.testing.assert_allclose(theirs[:3], [paper[k] for k in keys[:3]])
+    assert theirs[3] == 0.0 and np.isnan(fig.isasim_data["paper_pct"][3])     # the paper gives no interaction
+    kg = [p.get_height() for p in ax_k.patches]
+    np.testing.assert_allclose(kg, [t3["contributions_kg"][k] for k in keys[:3]] + [t3["saving_kg"]])
+    assert {"isasim", "paper (Table 3)"} <= set(legend_labels(fig))
+
+
+def test_save_figure(tmp_path, conv):
+    paths = save_figure(fig9_speed(conv), tmp_path / "out", "speed")
+    assert [p.name for p in paths] == ["speed.png", "speed.svg"]
+    png, svg = paths
+    assert png.stat().st_size > 1000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert svg.stat().st_size > 1000 and b"<svg" in svg.read_bytes()[:2000]
+
+
+# ------------------------------------------------------------------ saved runs and the command line
+def test_saved_run_round_trip(tmp_path, isa):
+    """A saved run directory reads back into arrays and audit terms equal to the Result's."""
+    d = tmp_path / "run"
+    rep.write_outputs(d, {"timeseries.csv": isa.to_dataframe(), "summary.json": rep.jsonable(isa.summary())})
+    kind, results, report = load_saved(d)
+    assert kind == "run" and report is None
+    saved = results["run"]
+    assert saved.vehicle.name == "hmmwv-isa"
+    for col in ("time_s", "speed_m_s", "soc", "isa_torque_Nm", "fuel_rate_kg_s"):
+        np.testing.assert_allclose(saved.series[col], isa.series[col], rtol=1e-12, atol=1e-15)
+    a, b = saved.energy_audit(), isa.energy_audit()
+    for key in ("fuel_J", "engine_loss_J", "isa_loss_J", "battery_stored_change_J"):
+        assert a[key] == pytest.approx(b[key], rel=1e-9)
+    fig_a, fig_b = fig15_fuel_soc(None, saved), fig15_fuel_soc(None, isa)
+    np.testing.assert_allclose(fig_a.isasim_data["isa cumulative_fuel_kg"], fig_b.isasim_data["isa cumulative_fuel_kg"])
+
+
+def test_cli_plot_and_run_plot(tmp_path, capsys, isa):
+    d = tmp_path / "run"
+    rep.write_outputs(d, {"timeseries.csv": isa.to_dataframe(), "summary.json": rep.jsonable(isa.summary())})
+    assert main(["plot", str(d)]) == 0
+    figs = sorted(p.name for p in (d / "figures").iterdir())
+    assert "fig14_operating_points_isa.png" in figs and "fig12_regen_zoom.svg" in figs
+    assert all((d / "figures" / name).stat().st_size > 0 for name in figs)
+    mtimes = {p: p.stat().st_mtime_ns for p in (d / "figures").iterdir()}
+    capsys.readouterr()
+    assert main(["plot", str(d)]) == 2                       # nothing overwritten without --force
+    assert "already exists" in capsys.readouterr().err
+    assert {p: p.stat().st_mtime_ns for p in (d / "figures").iterdir()} == mtimes
+    assert main(["plot", str(d), "--force"]) == 0
+
+    assert main(["plot", str(tmp_path / "nothing")]) == 2
+    assert "no such directory" in capsys.readouterr().err
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", "nycc", "--plot"]) == 2
+    assert "--plot needs --out" in capsys.readouterr().err
+
+
+def test_cli_run_plot_conventional(tmp_path, capsys):
+    path = tmp_path / "short.csv"
+    path.write_text("time_s,speed_mph\n" + "".join(f"{t},{min(1.5 * t, 25.0) if t < 60 else max(0.0, 25.0 - 2.0 * (t - 60)):g}\n"
+                                                   for t in range(91)))
+    out = tmp_path / "conv"
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", str(path), "--out", str(out), "--plot"]) == 0
+    names = sorted(p.stem for p in (out / "figures").glob("*.png"))
+    assert names == ["energy_flow", "fig09_speed", "fig13_operating_points_conventional", "fig15_fuel_soc"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["vehicle"] == "hmmwv"
+    capsys.readouterr()
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", str(path), "--out", str(out), "--plot"]) == 2
+    assert "already exists" in capsys.readouterr().err

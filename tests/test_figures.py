@@ -68,11 +68,18 @@ def assert_axes_have_units(fig):
             label = ax.get_ylabel() or ax.get_xlabel()
             assert UNIT.search(label), f"colour bar label {label!r} without a unit"
             continue
-        for name, label, ticks in (("x", ax.get_xlabel(), ax.get_xticklabels()),
-                                   ("y", ax.get_ylabel(), ax.get_yticklabels())):
-            texts = [t.get_text() for t in ticks if t.get_text()]
+        for name, label, ticks, shared in (
+                ("x", ax.get_xlabel(), ax.get_xticklabels(), ax.get_shared_x_axes()),
+                ("y", ax.get_ylabel(), ax.get_yticklabels(), ax.get_shared_y_axes())):
+            texts = [t.get_text() for t in ticks if t.get_text() and t.get_visible()]
             if texts and not all(_numeric(t) for t in texts):
                 continue                      # categorical axis: the tick labels name the categories
+            if not texts and not UNIT.search(label):
+                # an inner panel of a shared axis (ticks hidden): the panel showing the axis labels it
+                siblings = [a for a in shared.get_siblings(ax) if a is not ax]
+                assert any(UNIT.search(a.get_xlabel() if name == "x" else a.get_ylabel()) for a in siblings), \
+                    f"{ax.get_title()!r}: hidden {name} axis without a labelled sibling"
+                continue
             assert UNIT.search(label), f"{ax.get_title()!r}: {name} label {label!r} without a unit"
 
 

@@ -194,3 +194,19 @@ def test_each_function_can_be_switched_off(hybrid):
 def test_a_conventional_truck_cannot_take_the_hybrid_strategy():
     with pytest.raises(InputError, match="needs a vehicle with an ISA"):
         isasim.simulate("hmmwv", "nycc", PaperStrategy())
+
+
+def test_j1711_correction_is_used_and_reported_when_the_search_cannot_balance(hybrid):
+    """With an unreachable tolerance the search gives up and the J1711-style correction is reported."""
+    from isasim.components.battery import stored_energy_J
+    res = simulate_charge_balanced(hybrid, "nycc", tol_soc=1e-12, max_iter=2)
+    s = res.summary()
+    assert "J1711" in s["charge_balance"] and "correction" in s["charge_balance"]
+    raw = isasim.simulate(hybrid, "nycc", initial_soc=hybrid.initial_soc)
+    d_e = stored_energy_J(hybrid.battery, hybrid.initial_soc, raw.final_state["soc"])
+    assert d_e > 1e5                                     # the run charged the battery ...
+    assert res.meta["fuel_correction_kg"] < 0.0          # ... so the corrected fuel is lower
+    assert s["fuel_kg"] == pytest.approx(raw.energy_J["fuel_kg"] + res.meta["fuel_correction_kg"], rel=1e-12)
+    # the correction is the stored energy at a plausible fuel-to-battery efficiency (20-40 %)
+    eta = d_e / (-res.meta["fuel_correction_kg"] * hybrid.engine.lhv_J_kg)
+    assert 0.2 < eta < 0.4

@@ -9,32 +9,13 @@ Writes, in src/isasim/data/tables/:
 Every written file starts with '#' lines naming its source; units are in the headers.
 The ADVISOR notice is in src/isasim/data/tables/NOTICE.md.
 """
-import csv
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "src" / "isasim" / "data" / "tables"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from build_component_data import OUT, ROOT, read_rows, write_table  # noqa: E402
 
 ADVISOR_PLACEHOLDER_EFF = 0.1
-
-
-def read_rows(path):
-    with open(path, newline="") as fh:
-        lines = [ln for ln in fh if not ln.startswith("#")]
-    return list(csv.DictReader(lines))
-
-
-def write_table(name, comments, header, rows):
-    path = OUT / name
-    with open(path, "w", newline="") as fh:
-        for c in comments:
-            fh.write(f"# {c}\n")
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        for r in rows:
-            w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
-    print("wrote", path.relative_to(ROOT))
 
 
 def battery_rows(adv):

@@ -10,27 +10,8 @@ from ._jit import jit
 
 
 @jit
-def interp1(x, xp, fp):
-    """Piecewise-linear f(x) on axis xp, clamped at both ends."""
-    n = xp.shape[0]
-    if x <= xp[0]:
-        return fp[0]
-    if x >= xp[n - 1]:
-        return fp[n - 1]
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if xp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    w = (x - xp[lo]) / (xp[hi] - xp[lo])
-    return fp[lo] + w * (fp[hi] - fp[lo])
-
-
-@jit
-def _bracket(x, xp):
+def bracket(x, xp):
+    """``(i, w)`` with ``xp[i] <= x <= xp[i+1]`` and ``w`` the fraction of the cell; clamped ends."""
     n = xp.shape[0]
     if x <= xp[0]:
         return 0, 0.0
@@ -48,10 +29,17 @@ def _bracket(x, xp):
 
 
 @jit
+def interp1(x, xp, fp):
+    """Piecewise-linear f(x) on axis xp, clamped at both ends."""
+    i, w = bracket(x, xp)
+    return fp[i] + w * (fp[i + 1] - fp[i])
+
+
+@jit
 def interp2(x, y, xp, yp, fp):
     """Bilinear f(x, y) on the grid fp[i, j] = f(xp[i], yp[j]), clamped."""
-    i, wx = _bracket(x, xp)
-    j, wy = _bracket(y, yp)
+    i, wx = bracket(x, xp)
+    j, wy = bracket(y, yp)
     f00 = fp[i, j]
     f01 = fp[i, j + 1]
     f10 = fp[i + 1, j]

@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jit
-from ..interp import interp1, interp2
+from ..interp import bracket, interp1, interp2
 
 FOUR_PI = 4.0 * np.pi
 
@@ -224,22 +224,7 @@ def fuel_for_torque_jit(p, speed, torque):
 
     Clamped to [0, table maximum]; the same exact inverse as :func:`fuel_for_torque`.
     """
-    ax = p.speed_axis_rad_s
-    n = ax.shape[0]
-    if speed <= ax[0]:
-        i, a = 0, 0.0
-    elif speed >= ax[n - 1]:
-        i, a = n - 2, 1.0
-    else:
-        i = 0
-        hi = n - 1
-        while hi - i > 1:
-            mid = (i + hi) >> 1
-            if ax[mid] <= speed:
-                i = mid
-            else:
-                hi = mid
-        a = (speed - ax[i]) / (ax[i + 1] - ax[i])
+    i, a = bracket(speed, p.speed_axis_rad_s)
     tab = p.torque_table_Nm
     fx = p.fuel_axis_kg
     m = fx.shape[0]

@@ -9,7 +9,9 @@ ends where it started (the paper: 50 % initial and final SOC).  Two methods:
    ``|SOC_final - SOC_initial| <= tol`` (default 0.5 % SOC).
 2. **SAE J1711-style correction** (if the search fails): two runs at different initial
    SOCs give fuel against the net battery energy change ``dE`` (stored chemical
-   energy); the straight line through them is read at ``dE = 0``.  The correction
+   energy); the straight line through them is read at ``dE = 0``.  When ``dE`` does not
+   depend on the initial SOC (no line to draw), ``dE`` is converted to fuel at the run's
+   own average engine brake efficiency and ISA generator efficiency.  The correction
    (corrected fuel minus the fuel of the run at the vehicle's initial SOC) is reported.
 
 The summary's ``charge_balance`` says which was done and how large the residual or the
@@ -76,17 +78,26 @@ def _j1711_correction(veh, cycle, strategy, runs, **kwargs):
         d_e = stored_energy_J(veh.battery, res.initial_state["soc"], res.final_state["soc"])
         pts.append((d_e, res.energy_J["fuel_kg"], res))
     (e1, f1, base), (e2, f2, _) = pts
-    if abs(e2 - e1) < 1e3:
-        raise InputError("charge balance: the battery energy change does not depend on the initial SOC; "
-                         "neither the SOC search nor the J1711 correction applies")
-    fuel0 = f1 - e1 * (f2 - f1) / (e2 - e1)
+    if abs(e2 - e1) >= 1e3:
+        fuel0 = f1 - e1 * (f2 - f1) / (e2 - e1)
+        how = f"SAE J1711-style correction (fuel vs battery energy change, two runs)"
+    else:
+        # the energy change does not depend on the initial SOC: convert it at the run's own
+        # average efficiencies (engine brake efficiency x ISA generator efficiency)
+        e = base.energy_J
+        eta_engine = e["engine_brake_work_J"] / e["fuel_J"]
+        gen = e["isa_generator_work_J"]
+        eta_isa = (gen - e["isa_loss_J"]) / gen if gen > 0 else 0.85
+        eta_isa = min(max(eta_isa, 0.5), 1.0)
+        fuel0 = f1 - e1 / (veh.engine.lhv_J_kg * eta_engine * eta_isa)
+        how = (f"SAE J1711-style correction (battery energy change at engine efficiency {eta_engine:.3f} "
+               f"x ISA efficiency {eta_isa:.3f})")
     correction = fuel0 - f1
     base.energy_J["fuel_kg_uncorrected"] = f1
     base.energy_J["fuel_kg"] = fuel0
     base.energy_J["fuel_J"] += correction * veh.engine.lhv_J_kg
-    base.meta["charge_balance"] = (f"SAE J1711-style correction: fuel at zero battery energy change "
-                                   f"{fuel0:.4f} kg, correction {correction:+.4f} kg "
-                                   f"(run dE {e1 / 1e6:+.3f} MJ)")
+    base.meta["charge_balance"] = (f"{how}: fuel at zero battery energy change {fuel0:.4f} kg, "
+                                   f"correction {correction:+.4f} kg (run dE {e1 / 1e6:+.3f} MJ)")
     base.meta["charge_balance_runs"] = runs + 2
     base.meta["fuel_correction_kg"] = correction
     return base

@@ -210,3 +210,18 @@ def test_j1711_correction_is_used_and_reported_when_the_search_cannot_balance(hy
     # the correction is the stored energy at a plausible fuel-to-battery efficiency (20-40 %)
     eta = d_e / (-res.meta["fuel_correction_kg"] * hybrid.engine.lhv_J_kg)
     assert 0.2 < eta < 0.4
+
+
+@pytest.mark.parametrize("kwargs", [{"soc_min": 0.9}, {"decision_rate_hz": 0.0}, {"shutoff_soc_margin": 0.6}])
+def test_bad_strategy_settings_are_input_errors(kwargs):
+    with pytest.raises(InputError, match="PaperStrategy"):
+        PaperStrategy(**kwargs)
+
+
+def test_decision_rate_is_configurable(hybrid):
+    slow = isasim.simulate(hybrid, "nycc", PaperStrategy(decision_rate_hz=1.0), initial_soc=0.6)
+    fast = isasim.simulate(hybrid, "nycc", PaperStrategy(decision_rate_hz=10.0), initial_soc=0.6)
+    assert slow.meta["decision_period_s"] == pytest.approx(1.0)
+    # held decisions change within a second only at 10 Hz
+    changes = lambda r: np.count_nonzero(np.diff(r.series["pm_mode"]))  # noqa: E731
+    assert changes(fast) > changes(slow) > 0

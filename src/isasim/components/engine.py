@@ -212,10 +212,11 @@ def fuel_for_torque(p, speed, torque):
 
 def bsfc_g_kWh(p, speed, torque):
     """Brake specific fuel consumption [g/kWh] at a steady point (NaN where power <= 0)."""
-    if torque <= 0.0 or speed <= 0.0:
+    power = speed * torque
+    if torque <= 0.0 or speed <= 0.0 or power <= 0.0:
         return np.nan
     m_f = fuel_for_torque(p, speed, torque)
-    return fuel_flow(p, speed, m_f) * 1e3 / (speed * torque / 3.6e6)
+    return fuel_flow(p, speed, m_f) * 3.6e9 / power
 
 
 @jit
@@ -250,6 +251,7 @@ def fuel_for_torque_jit(p, speed, torque):
 @jit
 def bsfc_jit(p, speed, torque):
     """Compiled BSFC [g/kWh] at a steady point; +inf where the brake power is not positive."""
-    if torque <= 0.0 or speed <= 0.0:
+    power = speed * torque
+    if torque <= 0.0 or speed <= 0.0 or power <= 0.0:
         return np.inf
-    return fuel_flow(p, speed, fuel_for_torque_jit(p, speed, torque)) * 3.6e9 / (speed * torque)
+    return fuel_flow(p, speed, fuel_for_torque_jit(p, speed, torque)) * 3.6e9 / power

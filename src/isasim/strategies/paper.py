@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from .._jit import jit
+from ..errors import InputError
 from ..components.engine import bsfc_jit
 
 
@@ -121,9 +122,13 @@ class PaperStrategy:
 
     def __post_init__(self):
         if not 0.0 <= self.soc_min < self.soc_max <= 1.0:
-            raise ValueError("PaperStrategy: need 0 <= soc_min < soc_max <= 1")
+            raise InputError(f"PaperStrategy: soc_min = {self.soc_min}, soc_max = {self.soc_max}: "
+                             "need 0 <= soc_min < soc_max <= 1")
         if not 0.1 <= self.decision_rate_hz <= 1000.0:
-            raise ValueError("PaperStrategy: decision_rate_hz must be from 0.1 to 1000")
+            raise InputError(f"PaperStrategy: decision_rate_hz = {self.decision_rate_hz}: expected 0.1 to 1000 Hz")
+        if not 0.0 <= self.shutoff_soc_margin < self.soc_max - self.soc_min:
+            raise InputError(f"PaperStrategy: shutoff_soc_margin = {self.shutoff_soc_margin}: "
+                             "expected from 0 to the width of the SOC window")
 
     @property
     def decision_period_s(self):

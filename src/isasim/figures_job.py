@@ -38,12 +38,14 @@ def reproduce_with_figures(out_dir=_reproduce.DEFAULT_OUT_DIR, force=False, log=
         def log(text):
             print(text, end="", file=sys.stderr, flush=True)
     out = Path(out_dir)
-    _reproduce.check_outputs(out / FIGURES_DIR, figure_files(REPRODUCE_STEMS), force)
-    _reproduce.check_outputs(out, [REPORT_NAME], force)
-
     run = _reproduce.reproduce            # looked up at call time (tests may swap it)
+    with_results = "results_out" in inspect.signature(run).parameters
+    if with_results:                      # the figures and the report will be written: check them first
+        _reproduce.check_outputs(out / FIGURES_DIR, figure_files(REPRODUCE_STEMS), force)
+        _reproduce.check_outputs(out, [REPORT_NAME], force)
+
     results: dict = {}
-    if "results_out" in inspect.signature(run).parameters:
+    if with_results:
         report = run(out_dir, force, log=log, results_out=results)
     else:                                 # a stand-in without Result objects: no figures
         report = run(out_dir, force)

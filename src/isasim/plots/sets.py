@@ -28,8 +28,9 @@ CAPTIONS = {
                                            "truck: time spent per 50 rpm x 20 N·m cell over the BSFC contours.",
     "fig14_operating_points_isa": "Paper Fig. 14: engine operating points of the ISA hybrid (engine-off "
                                   "time at 0 rpm), same cells and contours as Fig. 13.",
-    "fig15_fuel_soc": "Paper Fig. 15: cumulative fuel (trapezoid of the sampled fuel rate) and the hybrid's "
-                      "SOC; the hybrid run is charge-balanced (final SOC = initial SOC).",
+    "fig15_fuel_soc": "Paper Fig. 15: cumulative fuel (trapezoid of the 10 Hz samples of the fuel rate; the "
+                      "legend also gives the run's exact total, which Table 2 quotes) and the hybrid's SOC; the "
+                      "hybrid run is charge-balanced (final SOC = initial SOC).",
     "energy_flow": "Where the fuel energy goes: the terms of each run's energy audit (they add up to the "
                    "fuel energy, marked by the black tick, to the audit residual).  Not a figure of the paper.",
     "table3_ablation": "Table 3 as bars: the share of the fuel saving attributed to each function of the "

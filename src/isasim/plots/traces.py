@@ -46,11 +46,12 @@ def fig10_power(isa):
     fig = new_figure(11.0, 4.5)
     ax = fig.add_subplot()
     keep(fig, "time_s", t)
-    for name, col, label, lw in (("driver_power_request_W", "driver", "driver's power request", 1.6),
-                                 ("engine_power_W", "engine", "engine power", 0.9),
-                                 ("isa_power_W", "isa_power", "ISA power (+ motor, - generator)", 0.9)):
+    for name, col, label, lw, z in (("driver_power_request_W", "driver", "driver's power request", 0.9, 3),
+                                    ("engine_power_W", "engine", "engine power", 0.9, 2),
+                                    ("isa_power_W", "isa_power", "ISA power (+ motor, - generator)", 1.1, 4)):
         y = keep(fig, label, series(isa, name) / 1e3)
-        ax.plot(t, y, color=COLOURS[col], linewidth=lw, label=label)
+        ax.plot(t, y, color=COLOURS[col], linewidth=lw, label=label, zorder=z,
+                linestyle="--" if col == "driver" else "-")
     ax.axhline(0.0, color="k", linewidth=0.5)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("power at the crankshaft (kW)")
@@ -160,14 +161,20 @@ def cumulative_fuel_kg(result) -> np.ndarray:
 
 
 def fig15_fuel_soc(conv=None, isa=None):
-    """Paper Fig. 15: cumulative fuel (kg) of both powertrains, and the ISA hybrid's SOC."""
+    """Paper Fig. 15: cumulative fuel (kg) of both powertrains, and the ISA hybrid's SOC.
+
+    The curve is the trapezoid of the 10 Hz samples of ``fuel_rate_kg_s``; the legend also
+    quotes the run's total from the loop's exact integral (the two differ by the sampling).
+    """
     runs = pairs(conv, isa)
     fig = new_figure(11.0, 6.5)
     ax_f, ax_s = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
     for key, r in runs:
         t = keep(fig, f"{key} time_s", _time(r))
         fuel = keep(fig, f"{key} cumulative_fuel_kg", cumulative_fuel_kg(r))
-        ax_f.plot(t, fuel, color=COLOURS[key], linewidth=1.5, label=f"{LABELS[key]}: {fuel[-1]:.3f} kg")
+        total = r.summary().get("fuel_kg")
+        exact = "" if total is None else f" (run total {total:.3f} kg)"
+        ax_f.plot(t, fuel, color=COLOURS[key], linewidth=1.5, label=f"{LABELS[key]}: {fuel[-1]:.3f} kg{exact}")
         if is_hybrid(r):
             ax_s.plot(t, keep(fig, f"{key} soc_pct", series(r, "soc") * 100.0), color=COLOURS["soc"],
                       linewidth=1.2, label=f"{LABELS[key]} SOC")

@@ -1,0 +1,218 @@
+"""The HTML report: self-contained, both tables beside the paper's, every figure, parameters with
+sources, calibration and metadata; and it renders in a real headless browser with every image loaded.
+
+The reproduce job runs once over NYCC (598 s) instead of paper-combined to keep this quick.
+"""
+import html
+import html.parser
+import json
+import os
+import shutil
+import subprocess
+import pytest
+
+import isasim
+import isasim.reproduce as rep
+from isasim.cli import main
+from isasim.figures_job import output_names, reproduce_with_figures
+from isasim.plots.sets import CAPTIONS, REPRODUCE_STEMS
+from isasim.report import CALIBRATION_STATEMENT, parameter_rows
+
+CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser", "google-chrome")
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro") / "out"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(rep, "CYCLE", "nycc")
+        report = reproduce_with_figures(out, False, log=lambda text: None)
+    return out, report
+
+
+@pytest.fixture(scope="module")
+def page(job):
+    out, report = job
+    return (out / "report.html").read_text(encoding="utf-8")
+
+
+class Collector(html.parser.HTMLParser):
+    """Every tag with its attributes, and the text."""
+
+    def __init__(self):
+        super().__init__()
+        self.tags, self.text = [], []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append((tag, dict(attrs)))
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def parse(text):
+    c = Collector()
+    c.feed(text)
+    return c
+
+
+# ------------------------------------------------------------------ the files
+def test_outputs_written(job):
+    out, report = job
+    assert report["report_html"] == out / "report.html"
+    for name in output_names():
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert set(report["figures"]) == set(REPRODUCE_STEMS)
+    assert (out / "summary.json").is_file() and (out / "isa_timeseries.csv").is_file()
+
+
+def test_self_contained(page):
+    doc = parse(page)
+    lowered = page.lower()
+    assert "@import" not in lowered and "url(" not in lowered          # no CSS fetches
+    for tag, attrs in doc.tags:
+        for key in ("src", "href", "srcset", "data", "poster", "action"):
+            value = (attrs.get(key) or "").strip().lower()
+            assert not value.startswith(("http://", "https://", "//", "ftp://")), (tag, key, value[:80])
+            if key == "href" and value:
+                assert value.startswith("#"), (tag, value[:80])          # only in-page links
+        assert tag not in ("script", "link", "iframe", "object", "embed"), tag
+    imgs = [attrs for tag, attrs in doc.tags if tag == "img"]
+    assert len(imgs) == len(REPRODUCE_STEMS)
+    for attrs in imgs:
+        assert attrs["src"].startswith("data:image/png;base64,")
+    assert "http://" not in page and "https://" not in page
+
+
+def test_tables_beside_the_paper(page, job):
+    _, report = job
+    text = " ".join(parse(page).text)
+    for number in ("3.143", "9.54", "3.025", "9.95", "4.29 %", "48 %", "17 %", "35 %"):   # the paper's
+        assert number in text, number
+    t2, t3 = report["table2"], report["table3"]
+    for number in (f"{t2['conventional']['fuel_kg']:.3f}", f"{t2['isa']['fuel_kg']:.3f}",
+                   f"{t2['conventional']['mpg']:.2f}", f"{t2['isa']['mpg']:.2f}", f"{t2['improvement_pct']:.2f} %",
+                   f"{t3['shutoff_pct']:.0f} %", f"{t3['regen_pct']:.0f} %", f"{t3['load_point_pct']:.0f} %"):
+        assert number in text, number
+    assert "Table 2" in text and "Table 3" in text
+    # the tables are the ones `isasim reproduce` prints
+    for row in rep.table2_rows(report) + rep.table3_rows(report):
+        assert row[0] in text
+
+
+def test_figures_captions_parameters_calibration_metadata(page, job):
+    out, report = job
+    doc = parse(page)
+    text = " ".join(doc.text)
+    figure_ids = [attrs.get("id") for tag, attrs in doc.tags if tag == "figure"]
+    assert figure_ids == list(REPRODUCE_STEMS)
+    for stem in REPRODUCE_STEMS:
+        assert CAPTIONS[stem] in text
+    for n in ("Fig. 1", "Figs. 3 and 4", "Fig. 9", "Fig. 10", "Fig. 11", "Fig. 12", "Fig. 13", "Fig. 14", "Fig. 15"):
+        assert n in text, n
+    # parameters: key, value, source from the packaged TOML comments
+    conv = isasim.load_vehicle("hmmwv")
+    rows, _ = parameter_rows(conv)
+    mass = [r for r in rows if r[:2] == ("body", "test_mass_kg")][0]
+    assert mass[3] == f"{conv.values['body']['test_mass_kg']:g}" and mass[4].startswith("[cal]")
+    assert "test_mass_kg" in text and mass[4] in text
+    assert "[paper] 10 kW permanent-magnet machine" in text             # a hybrid key and its source
+    assert "package:engine_advisor_ci119_fuel_map.csv" in text          # a table shown by its file
+    # calibration statement and metadata
+    assert CALIBRATION_STATEMENT.split("{")[0].strip()[:60] in text
+    assert f"{conv.values['body']['test_mass_kg']:g} kg" in text
+    assert isasim.__version__ in text and "nycc" in text and "time step" in text
+    for key in ("conventional", "isa", "no_shutoff", "no_regen", "no_load_point", "isa_functions_off"):
+        assert f"run {key}" in text
+    assert "wall time" in text
+
+
+def test_nothing_overwritten_without_force(job, tmp_path, monkeypatch):
+    """Existing report or figure files stop the job before any simulation."""
+    def no_sim(*args, **kwargs):
+        raise AssertionError("simulated although an output exists")
+    monkeypatch.setattr(rep, "simulate", no_sim)
+    monkeypatch.setattr(rep, "simulate_charge_balanced", no_sim)
+    for name in ("report.html", "figures/fig09_speed.svg"):
+        d = tmp_path / name.replace("/", "_")
+        (d / name).parent.mkdir(parents=True, exist_ok=True)
+        (d / name).write_text("keep")
+        with pytest.raises(isasim.InputError, match="already exists"):
+            reproduce_with_figures(d, False, log=lambda text: None)
+        assert (d / name).read_text() == "keep"
+        assert not (d / "summary.json").exists()
+
+
+def test_cli_reproduce_refuses_existing_report(job, capsys):
+    out, _ = job
+    mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    assert main(["reproduce", "--out", str(out)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == mtimes
+
+
+# ------------------------------------------------------------------ a real browser
+def find_chromium():
+    for name in CHROMIUM_CANDIDATES:
+        path = shutil.which(name) or (name if os.path.isfile(name) and os.access(name, os.X_OK) else None)
+        if path:
+            return path
+    return None
+
+
+CHECK_SCRIPT = """<script>
+window.__isasim_errors = [];
+window.addEventListener('error', function (e) {
+  window.__isasim_errors.push(e.message || ('failed to load ' + (e.target && e.target.tagName)));
+}, true);
+window.addEventListener('unhandledrejection', function (e) { window.__isasim_errors.push('rejection ' + e.reason); });
+['error', 'warn'].forEach(function (level) {
+  var orig = console[level];
+  console[level] = function () {
+    window.__isasim_errors.push(level + ': ' + Array.prototype.join.call(arguments, ' '));
+    orig.apply(console, arguments);
+  };
+});
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; });
+  var out = document.createElement('pre');
+  out.id = 'isasim-check';
+  out.textContent = JSON.stringify({total: imgs.length, loaded: ok.length,
+                                    widths: ok.map(function (i) { return i.naturalWidth; }),
+                                    errors: window.__isasim_errors,
+                                    title: document.title});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def test_renders_in_headless_chromium(job, tmp_path):
+    exe = find_chromium()
+    if exe is None:
+        pytest.skip("chromium not found (CI installs it: .ci/run)")
+    out, _ = job
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert page.count("<head>") == 1
+    checked = tmp_path / "report_checked.html"                     # the report plus the probe, first in <head>
+    checked.write_text(page.replace("<head>", "<head>" + CHECK_SCRIPT, 1), encoding="utf-8")
+    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           "--disable-extensions", "--disable-default-apps", f"--user-data-dir={tmp_path / 'profile'}",
+           "--enable-logging=stderr", "--v=0", "--virtual-time-budget=15000", "--dump-dom", checked.as_uri()]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    start = proc.stdout.find('<pre id="isasim-check">')
+    assert start >= 0, "the page's load event never ran\n" + proc.stderr[-3000:]
+    end = proc.stdout.find("</pre>", start)
+    raw = proc.stdout[start + len('<pre id="isasim-check">'):end]
+    result = json.loads(html.unescape(raw))
+    assert result["total"] == len(REPRODUCE_STEMS)
+    assert result["loaded"] == result["total"], result
+    assert all(w > 300 for w in result["widths"])
+    assert result["errors"] == [], result["errors"]
+    assert "isasim" in result["title"]
+    # the browser's own log: no console message from the page at all (the report has no scripts)
+    console = [line for line in proc.stderr.splitlines() if "CONSOLE" in line and checked.name in line]
+    assert console == [], console
+

@@ -78,3 +78,17 @@ def test_compiled_and_plain_python_agree(tmp_path):
     compiled = isasim.simulate("hmmwv", "nycc", dt_s=0.02).summary()["fuel_kg"]
     assert plain > 0.05
     assert math.isclose(plain, compiled, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("vehicle", ["hmmwv", "hmmwv-isa"])
+def test_time_series_flows_integrate_to_the_loop_totals(vehicle):
+    """Flow columns are interval means: summed over the samples they give the exact energies."""
+    res = isasim.simulate(vehicle, "udds")
+    s, e, dt = res.series, res.energy_J, res.meta["sample_dt_s"]
+    pairs = {"fuel_rate_kg_s": "fuel_kg", "engine_power_W": "engine_brake_work_J", "aero_power_W": "aero_J",
+             "rolling_power_W": "rolling_J", "friction_brake_power_W": "friction_brake_J",
+             "converter_loss_W": "converter_loss_J", "accessory_power_W": "accessory_J"}
+    if vehicle == "hmmwv-isa":
+        pairs["isa_power_W"] = "isa_work_J"
+    for col, key in pairs.items():
+        assert np.sum(s[col]) * dt == pytest.approx(e[key], rel=1e-9, abs=1e-6), col

@@ -19,8 +19,10 @@ Contract
    audit closes to rounding unless a flow is missing.  Instantaneous events (shift,
    lock-up engagement) are inelastic impacts whose kinetic-energy loss is booked.
    Electrical flows are integrated at the step's power.
-4. Outputs: a row of ``OUT_COLUMNS`` every ``record_every`` steps, the totals
-   ``ENERGY_KEYS`` and the final state ``STATE_KEYS``.
+4. Outputs: a row of ``OUT_COLUMNS`` every ``record_every`` steps (states at the start
+   of the sample interval; the ``FLOW_COLUMNS`` as means over it, so that summing them
+   times the interval gives the loop's exact energy), the totals ``ENERGY_KEYS`` and the
+   final state ``STATE_KEYS``.
 5. The strategy is a compiled function passed in (``decide``) with its parameter
    tuple (``sp``); the loop knows nothing else about it (see ``isasim.strategies``).
 """
@@ -62,11 +64,49 @@ ENERGY_KEYS = (   # order = index into the kernel's ``energy`` array
 STATE_KEYS = ("speed_m_s", "engine_speed_rad_s", "gear", "lockup", "heave_m", "heave_rate_m_s",
               "time_s", "soc", "v_polarization_V", "v_incipient_V", "isa_torque_Nm")
 N_OUT = len(OUT_COLUMNS)
+#: Columns written as the mean over their sample interval (flows); all others are the
+#: instantaneous value at the start of the interval (states, commands, torques).
+FLOW_COLUMNS = (
+    "fuel_rate_kg_s", "engine_power_W", "accessory_power_W", "converter_loss_W", "clutch_loss_W",
+    "gearbox_loss_W", "driveline_loss_W", "aero_power_W", "rolling_power_W", "grade_power_W",
+    "friction_brake_power_W", "wheel_power_W", "isa_power_W", "isa_electrical_power_W",
+)
+FLOW_INDEX = np.array([OUT_COLUMNS.index(c) for c in FLOW_COLUMNS])
+N_FLOW = len(FLOW_COLUMNS)
 ENGINE_OFF, ENGINE_CRANKING, ENGINE_RUNNING = 0, 1, 2
 FIRE_FRACTION = 0.3          # fuel is admitted above this fraction of idle speed (210 rpm) while cranking
 RUN_FRACTION = 0.9           # cranking ends at this fraction of idle speed
 STOPPED_RAD_S = 5.0          # an unfuelled engine below this speed stops
 REGEN_MIN_SPEED_M_S = 0.5    # below this the brake request is holding, not slowing
+
+
+@jit
+def directed(eta, s):
+    """Mesh efficiency in the direction of power flow: eta forward (s > 0), 1/eta backward, 1 if s = 0."""
+    if s > 0.0:
+        return eta
+    if s < 0.0:
+        return 1.0 / eta
+    return 1.0
+
+
+@jit
+def advance(xp, i, x):
+    """Index of the schedule sample at or before ``x``, moving forward from ``i`` (time only grows)."""
+    n = xp.shape[0]
+    while i < n - 2 and xp[i + 1] <= x:
+        i += 1
+    return i
+
+
+@jit
+def sample(xp, fp, i, x):
+    """Linear value of the schedule at ``x`` in the segment starting at sample ``i``, clamped."""
+    if x <= xp[0]:
+        return fp[0]
+    if x >= xp[xp.shape[0] - 1]:
+        return fp[xp.shape[0] - 1]
+    return fp[i] + (x - xp[i]) / (xp[i + 1] - xp[i]) * (fp[i + 1] - fp[i])
 
 
 @jit
@@ -87,6 +127,8 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
     n_rec = (n_steps + record_every - 1) // record_every
     out = np.zeros((n_rec, N_OUT))
     energy = np.zeros(len(ENERGY_KEYS))
+    flow = np.zeros(N_FLOW)
+    n_flow = 0
     r = pb.wheel_radius_m
     i_fd = pdl.transfer_ratio * pdl.axle_ratio
     eta_fd = pdl.transfer_efficiency * pdl.axle_efficiency
@@ -102,6 +144,8 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
     idle_int = 0.0
     drv_int = 0.0
     grade0 = interp1(t0, cyc_t, cyc_grade)
+    i_now = 0
+    i_la = 0
     delta = pb.mass_kg * 9.80665 * np.cos(grade0) / pb.heave_stiffness_N_m
     delta_dot = 0.0
     # hybrid states
@@ -122,10 +166,12 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
 
     for k in range(n_steps):
         t = t0 + k * dt
-        v_ref = interp1(t, cyc_t, cyc_v)
-        v_la = interp1(t + pd.lookahead_s, cyc_t, cyc_v)
+        i_now = advance(cyc_t, i_now, t)
+        i_la = advance(cyc_t, i_la, t + pd.lookahead_s)
+        v_ref = sample(cyc_t, cyc_v, i_now, t)
+        v_la = sample(cyc_t, cyc_v, i_la, t + pd.lookahead_s)
         a_ref = (v_la - v_ref) / pd.lookahead_s
-        grade = interp1(t, cyc_t, cyc_grade)
+        grade = sample(cyc_t, cyc_grade, i_now, t)
 
         m_base, m_eq = equivalent_masses(pb, pdl, ptc, ptx.ratios[gear])
         if test_mode == 2:
@@ -219,10 +265,16 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
                 cmd = 0.0
             t_isa = isa_m.lag_step(pi, t_isa, cmd, dt)
             top = t_crank_max if engine_state == ENGINE_CRANKING else t_mot_max
+            bottom = -t_gen_max
+            machine = isa_m.max_torque(pi, isa_m.isa_speed(pi, w_e)) * pi.ratio   # every step
+            if top > machine:
+                top = machine
+            if bottom < -machine:
+                bottom = -machine
             if t_isa > top:
                 t_isa = top
-            if t_isa < -t_gen_max:
-                t_isa = -t_gen_max
+            if t_isa < bottom:
+                t_isa = bottom
 
         # ---- engine: the power management sets the engine torque T_drv - T_ISA in traction
         if engine_state == ENGINE_OFF or (engine_state == ENGINE_CRANKING
@@ -260,14 +312,14 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
             # one rigid body: engine + vehicle; pick the efficiency direction that is consistent
             s_dir = 0.0
             for s in (1.0, -1.0):
-                eff = (eta_g * eta_fd) ** s
+                eff = directed(eta_g * eta_fd, s)
                 a_try = (g_all * eff * t_src / r - f_res - f_brake) / (
                     m_eq + eff * g_all * g_all * pe.inertia_kgm2 / (r * r))
                 tin_try = t_src - pe.inertia_kgm2 * g_all * a_try / r
                 if (s > 0.0 and tin_try >= 0.0) or (s < 0.0 and tin_try < 0.0):
                     s_dir = s
                     break
-            eff = (eta_g * eta_fd) ** s_dir
+            eff = directed(eta_g * eta_fd, s_dir)
             a = (g_all * eff * t_src / r - f_res - f_brake) / (
                 m_eq + eff * g_all * g_all * pe.inertia_kgm2 / (r * r))
             t_in = t_src - pe.inertia_kgm2 * g_all * a / r
@@ -289,7 +341,7 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
                 t_t = 0.0
                 t_in = 0.0
             s_dir = 1.0 if t_in >= 0.0 else -1.0
-            eff = (eta_g * eta_fd) ** s_dir
+            eff = directed(eta_g * eta_fd, s_dir)
             dw_e = (t_src - t_p - t_c) / pe.inertia_kgm2
             a = (g_all * eff * t_in / r - f_res - f_brake) / m_eq
 
@@ -325,7 +377,7 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
         we_mid = 0.5 * (w_e + w_e_new)
         wt_mid = g_all * v_mid / r
         wo_mid = i_fd * v_mid / r
-        t_out = ptx.ratios[gear] * eta_g ** s_dir * t_in
+        t_out = ptx.ratios[gear] * directed(eta_g, s_dir) * t_in
         energy[0] += mdot * pe.lhv_J_kg * dt
         energy[1] += t_eng * we_mid * dt
         energy[2] += t_acc * we_mid * dt
@@ -421,7 +473,6 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
             out[row, 5] = brake
             out[row, 6] = w_e
             out[row, 7] = t_eng
-            out[row, 8] = mdot
             out[row, 9] = m_f * 1e6
             out[row, 10] = boost
             out[row, 11] = w_t
@@ -429,29 +480,39 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
             out[row, 13] = t_t
             out[row, 14] = 1.0 if locked else 0.0
             out[row, 15] = f_brake_act * r
-            out[row, 16] = t_eng * we_mid
-            out[row, 17] = t_acc * we_mid
-            out[row, 18] = p_conv
-            out[row, 19] = p_clutch
-            out[row, 20] = p_gear
-            out[row, 21] = p_fd
-            out[row, 22] = f_aero * v_mid
-            out[row, 23] = f_roll * v_mid
-            out[row, 24] = f_grade * v_mid
-            out[row, 25] = f_brake_act * v_mid
-            out[row, 26] = f_x * v_mid
             out[row, 27] = normal
             out[row, 28] = grade
             out[row, 29] = t_driver
             out[row, 30] = t_driver * w_e
             out[row, 31] = t_isa
-            out[row, 32] = p_isa_mech
-            out[row, 33] = p_isa_elec
             out[row, 34] = soc
             out[row, 35] = e_term
             out[row, 36] = i_bat
             out[row, 37] = engine_state
             out[row, 38] = mode
+
+        # interval means of the flows (exact integrals when multiplied by the sample interval)
+        flow[0] += mdot
+        flow[1] += t_eng * we_mid
+        flow[2] += t_acc * we_mid
+        flow[3] += p_conv
+        flow[4] += p_clutch
+        flow[5] += p_gear
+        flow[6] += p_fd
+        flow[7] += f_aero * v_mid
+        flow[8] += f_roll * v_mid
+        flow[9] += f_grade * v_mid
+        flow[10] += f_brake_act * v_mid
+        flow[11] += f_x * v_mid
+        flow[12] += p_isa_mech
+        flow[13] += p_isa_elec
+        n_flow += 1
+        if (k + 1) % record_every == 0 or k == n_steps - 1:
+            row = k // record_every
+            for j in range(N_FLOW):
+                out[row, FLOW_INDEX[j]] = flow[j] / n_flow
+                flow[j] = 0.0
+            n_flow = 0
 
         v = v_new
         w_e = w_e_new

@@ -313,3 +313,28 @@ def test_jsonable_numpy():
     assert value == {"a": 1.5, "b": 3, "c": None, "d": [True], "e": None}
     assert type(value["a"]) is float and type(value["b"]) is int
     json.dumps(value, allow_nan=False)
+
+
+# ---------------------------------------------------------------- hybrid options of run
+def test_run_hybrid_options(capsys):
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "nycc", "--json", "--no-shutoff",
+                 "--initial-soc", "0.6"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["soc_initial"] == 0.6 and s["engine_off_time_s"] == 0.0 and s["engine_starts"] == 0
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "nycc", "--charge-balance"]) == 0
+    out = capsys.readouterr().out
+    assert "charge balance:" in out and "engine off" in out
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--vehicle", "hmmwv", "--no-regen"], "need a hybrid vehicle"),
+    (["--vehicle", "hmmwv-isa", "--initial-soc", "0.5", "--charge-balance"], "exclude each other"),
+])
+def test_run_hybrid_options_bad_input(capsys, argv, words):
+    assert_input_error(main(["run", "--cycle", "nycc", *argv]), capsys.readouterr(), words)
+
+
+def test_run_initial_soc_out_of_range(capsys):
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "nycc", "--initial-soc", "1.5"]) == 2
+    err = capsys.readouterr().err
+    assert "fraction from 0 to 1" in err and "Traceback" not in err

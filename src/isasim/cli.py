@@ -42,7 +42,7 @@ def cmd_run(args) -> int:
         from .plots.sets import figure_files, run_stems
         check_outputs(Path(args.out) / FIGURES_DIR, figure_files(run_stems(vehicle.is_hybrid)), args.force)
     cycle = load_cycle(args.cycle)
-    result = simulate(vehicle, cycle, dt_s=dt)
+    result = _simulate_run(args, vehicle, cycle, dt)
     summary = jsonable(result.summary())
     if args.out is not None:
         for path in write_outputs(args.out, {"timeseries.csv": result.to_dataframe(),
@@ -58,6 +58,26 @@ def cmd_run(args) -> int:
     else:
         print(format_summary(summary))
     return EXIT_OK
+
+
+def _simulate_run(args, vehicle, cycle, dt):
+    """One run with the hybrid options of ``isasim run`` applied."""
+    hybrid_opts = args.no_shutoff or args.no_regen or args.no_load_point or args.charge_balance \
+        or args.initial_soc is not None
+    if not vehicle.is_hybrid:
+        if hybrid_opts:
+            raise InputError(f"--no-shutoff, --no-regen, --no-load-point, --initial-soc and --charge-balance "
+                             f"need a hybrid vehicle; {vehicle.name} has no ISA")
+        return simulate(vehicle, cycle, dt_s=dt)
+    from .simulation.charge_balance import simulate_charge_balanced
+    from .strategies import PaperStrategy
+    strategy = PaperStrategy(shutoff=not args.no_shutoff, regen=not args.no_regen,
+                             load_point=not args.no_load_point)
+    if args.charge_balance:
+        if args.initial_soc is not None:
+            raise InputError("--initial-soc and --charge-balance exclude each other (the balance searches it)")
+        return simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt)
+    return simulate(vehicle, cycle, strategy, dt_s=dt, initial_soc=args.initial_soc)
 
 
 def cmd_cycles(args) -> int:
@@ -105,6 +125,17 @@ def _note(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
+def _parse_soc(text: str) -> float:
+    """``--initial-soc`` as a fraction from 0 to 1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a fraction from 0 to 1, got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction from 0 to 1, got {text}")
+    return value
+
+
 def _parse_dt(text: str) -> float:
     """``--dt`` as a positive finite float; the range is checked by :func:`simulate`."""
     try:
@@ -135,12 +166,22 @@ def format_summary(s: dict) -> str:
     ]
     if s.get("soc_initial") is not None or s.get("soc_final") is not None:
         rows.append(("state of charge", f"{_num(s['soc_initial'], '.3f')} -> {_num(s['soc_final'], '.3f')}", ""))
+    if "engine_off_time_s" in s:
+        rows += [
+            ("engine off", _num(s["engine_off_time_s"], ".1f"), f"s ({s['engine_starts']} restarts)"),
+            ("ISA motor / generator", f"{_num(s['isa_motor_energy_kJ'], '.0f')} / "
+                                      f"{_num(s['isa_generator_energy_kJ'], '.0f')}", "kJ (shaft)"),
+            ("regeneration", _num(s["regen_energy_kJ"], ".0f"), "kJ"),
+        ]
     rows += [
         ("energy audit error", _num(s["energy_audit_rel_error"], ".1e"), "(relative)"),
         ("wall time", _num(s["wall_time_s"], ".2f"), "s"),
     ]
     head = f"{s['vehicle']} on {s['cycle']} (dt {s['time_step_s']:g} s)"
-    return head + "\n" + format_table([[a, b, c] for a, b, c in rows], "lrl")
+    text = head + "\n" + format_table([[a, b, c] for a, b, c in rows], "lrl")
+    if s.get("charge_balance"):
+        text += f"\ncharge balance: {s['charge_balance']}"
+    return text
 
 
 # ------------------------------------------------------------------ parser
@@ -187,6 +228,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true",
                    help="also draw the figures of this run into DIR/figures (needs --out)")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    h = p.add_argument_group("hybrid vehicles (the paper's power management)")
+    h.add_argument("--no-shutoff", action="store_true", help="never stop the engine at rest")
+    h.add_argument("--no-regen", action="store_true", help="no regenerative braking")
+    h.add_argument("--no-load-point", action="store_true", help="no motor/generator load-point shifting")
+    h.add_argument("--initial-soc", type=_parse_soc, metavar="FRACTION",
+                   help="initial state of charge (default: the vehicle file's)")
+    h.add_argument("--charge-balance", action="store_true",
+                   help="search the initial SOC so that the run ends where it started (within 0.5 %%)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(

@@ -109,19 +109,15 @@ def build_engine_tables(map_speed, map_torque, map_fuel, friction_speed, frictio
         a = (w - speeds[j - 1]) / (speeds[j] - speeds[j - 1])
         return (1 - a) * np.interp(m_f, *curves[j - 1]) + a * np.interp(m_f, *curves[j])
 
-    # fuel axis: up to 10 % above the largest full-load fuelling anywhere
-    w_ref = np.maximum(speed_axis, speeds[0])
-    eta_guess = 0.3
-    mf_top = np.max((full_load + friction) * FOUR_PI / (n_cyl * lhv * eta_guess))
+    # fuel axis: beyond the full-load fuelling anywhere (sized with a pessimistic eta_i of 0.3)
+    mf_top = np.max((full_load + friction) * FOUR_PI / (n_cyl * lhv * 0.3))
     fuel_axis = np.linspace(0.0, mf_top, n_fuel)
     table = np.empty((speed_axis.size, n_fuel))
     for i, w in enumerate(speed_axis):
-        eta = eta_at(max(w, speeds[0]) if w < speeds[0] else w, fuel_axis)
-        table[i] = eta * fuel_axis * n_cyl * lhv / FOUR_PI - friction[i]
+        table[i] = eta_at(w, fuel_axis) * fuel_axis * n_cyl * lhv / FOUR_PI - friction[i]
     if not np.all(np.diff(table, axis=1) > 0):
         raise ValueError("engine fuel map gives a brake torque that does not rise with fuel")
     max_fuel = np.array([np.interp(full_load[i], table[i], fuel_axis) for i in range(speed_axis.size)])
-    del w_ref
     return fuel_axis, table, max_fuel, friction, full_load
 
 

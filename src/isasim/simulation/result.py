@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from ..components.battery import capacitor_energy_J, stored_energy_J
-from ..units import G_ACCEL, L_PER_US_GALLON, M_PER_MILE, MPH_TO_M_S
+from ..units import L_PER_US_GALLON, M_PER_MILE, MPH_TO_M_S
 
 
 def trace_errors(time_s, schedule_m_s, speed_m_s, tol_mph=2.0, window_s=1.0):
@@ -182,4 +182,4 @@ def heave_energy(vehicle, delta, delta_dot):
     return 0.5 * b.mass_kg * delta_dot**2 + 0.5 * b.heave_stiffness_N_m * delta**2
 
 
-__all__ = ["Result", "trace_errors", "kinetic_energy", "heave_energy", "G_ACCEL"]
+__all__ = ["Result", "trace_errors", "kinetic_energy", "heave_energy"]

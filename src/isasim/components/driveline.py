@@ -19,6 +19,8 @@ Units: N·m, rad/s, m, kg·m^2.
 """
 from typing import NamedTuple
 
+from .._jit import jit
+
 
 class DrivelineParams(NamedTuple):
     transfer_ratio: float
@@ -30,3 +32,21 @@ class DrivelineParams(NamedTuple):
     prop_inertia_kgm2: float         # gearbox output + propeller shafts + diff input, at prop speed
     wheel_inertia_kgm2: float        # all four wheel ends (tyre, rim, hub, half-shaft)
     brake_force_max_N: float
+
+
+@jit
+def directed(eta, s):
+    """Mesh efficiency in the direction of power flow: ``eta`` forward (``s > 0``), ``1/eta`` when the
+    wheels drive (``s < 0``), 1 for ``s = 0``; so ``T_out = i * directed(eta, s) * T_in`` never
+    creates energy."""
+    if s > 0.0:
+        return eta
+    if s < 0.0:
+        return 1.0 / eta
+    return 1.0
+
+
+@jit
+def spin_loss_torque(p, output_speed):
+    """Drag torque [N·m] at the gearbox output: ``T_spin0 min(1, w/1 rad/s) + c_spin w`` (zero at rest)."""
+    return p.spin_loss_Nm * min(1.0, output_speed) + p.spin_loss_Nm_per_rad_s * output_speed

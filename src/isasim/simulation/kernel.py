@@ -37,6 +37,7 @@ from ..components.transmission import shift_decision, lockup_command
 from ..components.vehicle_body import aero_force, grade_force, heave_accel
 from ..components.accessories import accessory_torque
 from ..components.driver import pedals
+from ..components.driveline import directed, spin_loss_torque
 from ..components import isa as isa_m
 from ..components import battery as bat_m
 
@@ -81,16 +82,6 @@ REGEN_MIN_SPEED_M_S = 0.5    # below this the brake request is holding, not slow
 
 
 @jit
-def directed(eta, s):
-    """Mesh efficiency in the direction of power flow: eta forward (s > 0), 1/eta backward, 1 if s = 0."""
-    if s > 0.0:
-        return eta
-    if s < 0.0:
-        return 1.0 / eta
-    return 1.0
-
-
-@jit
 def advance(xp, i, x):
     """Index of the schedule sample at or before ``x``, moving forward from ``i`` (time only grows)."""
     n = xp.shape[0]
@@ -118,7 +109,10 @@ def equivalent_masses(pb, pdl, ptc, ratio):
     return base, base + ptc.turbine_inertia_kgm2 * g * g / (r * r)
 
 
-@jit
+# Not cached on disk: the strategy's ``decide`` is a first-class function argument, whose numba
+# type carries its address, so a cache entry could never be found again (and each process would
+# add one).  The components it calls are cached.
+@jit(cache=False)
 def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, decide, sp, decide_every,
         cyc_t, cyc_v, cyc_grade, dt, n_steps, record_every, v0, omega0, gear0, soc0,
         test_mode, test_accel, test_brake):
@@ -298,9 +292,7 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
 
         # ---- resistive forces (static at standstill: resolved by the clamp below)
         f_aero = aero_force(pb, v)
-        w_out = i_fd * v / r  # gearbox output speed
-        spin = pdl.spin_loss_Nm * min(1.0, w_out) + pdl.spin_loss_Nm_per_rad_s * w_out
-        f_spin = spin * i_fd / r
+        f_spin = spin_loss_torque(pdl, i_fd * v / r) * i_fd / r
         f_res = f_aero + f_roll_max + f_grade + f_spin
 
         t_p = 0.0

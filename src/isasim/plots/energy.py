@@ -54,7 +54,7 @@ def energy_flow(results: dict):
     if not results:
         raise ValueError("no results")
     names = list(results)
-    fig = new_figure(12.0, 1.6 + 0.9 * len(names))
+    fig = new_figure(12.0, max(1.6 + 0.9 * len(names), 0.25 * len(AUDIT_TERMS) + 1.0))  # room for the legend
     ax = fig.add_subplot()
     palette = colormaps["tab20"]
     colours = {term: palette(i % 20) for i, term in enumerate(AUDIT_TERMS)}

@@ -225,3 +225,39 @@ def test_decision_rate_is_configurable(hybrid):
     # held decisions change within a second only at 10 Hz
     changes = lambda r: np.count_nonzero(np.diff(r.series["pm_mode"]))  # noqa: E731
     assert changes(fast) > changes(slow) > 0
+
+
+def test_a_new_strategy_runs_without_touching_the_loop(hybrid):
+    """A strategy written here (always generate 30 N*m while driving) plugs into simulate()."""
+    from typing import NamedTuple
+    from isasim._jit import jit
+
+    class P(NamedTuple):
+        torque_Nm: float
+
+    @jit(cache=False)
+    def decide_constant(sp, ep, soc, w_e, t_driver, t_full, t_mot_max, t_gen_max, braking, t_brake_crank,
+                        standstill, wants_to_move, engine_running, t_sustain):
+        if braking or soc >= 0.85 or t_driver <= 0.0:
+            return 0.0, True, 0
+        return -min(sp.torque_Nm, t_gen_max), True, -2
+
+    class ConstantGenerator:
+        name = "constant-generator"
+        decision_period_s = 0.1
+        decide = staticmethod(decide_constant)
+
+        def params(self):
+            return P(30.0)
+
+        def describe(self):
+            return {"strategy": self.name}
+
+    res = isasim.simulate(hybrid, "nycc", ConstantGenerator(), initial_soc=0.5)
+    s = res.series
+    driving = (s["pm_mode"] == -2) & (s["engine_state"] == 2)
+    assert driving.sum() > 100
+    on_target = np.abs(s["isa_torque_Nm"][driving] + 30.0) < 1.0      # all but the lagging first samples
+    assert on_target.mean() > 0.9
+    assert res.summary()["soc_final"] > 0.5
+    assert res.summary()["strategy"] == "constant-generator"

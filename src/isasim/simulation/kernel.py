@@ -23,12 +23,17 @@ Contract
    of the sample interval; the ``FLOW_COLUMNS`` as means over it, so that summing them
    times the interval gives the loop's exact energy), the totals ``ENERGY_KEYS`` and the
    final state ``STATE_KEYS``.
-5. The strategy is a compiled function passed in (``decide``) with its parameter
-   tuple (``sp``); the loop knows nothing else about it (see ``isasim.strategies``).
+5. The strategy enters as its compiled ``decide`` function, bound into the loop by
+   :func:`kernel_for`, and its parameter tuple ``sp``; the loop knows nothing else about
+   it (see ``isasim.strategies``), so a new strategy needs no change here.
 """
+import hashlib
+import inspect
+import types
+
 import numpy as np
 
-from .._jit import jit
+from .._jit import NO_JIT, jit
 from ..interp import interp1
 from ..components.engine import (brake_torque, fuel_flow, fuel_command, boost_rate, full_load_fuel,
                                  fuel_for_torque_jit)
@@ -109,11 +114,11 @@ def equivalent_masses(pb, pdl, ptc, ratio):
     return base, base + ptc.turbine_inertia_kgm2 * g * g / (r * r)
 
 
-# Not cached on disk: the strategy's ``decide`` is a first-class function argument, whose numba
-# type carries its address, so a cache entry could never be found again (and each process would
-# add one).  The components it calls are cached.
-@jit(cache=False)
-def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, decide, sp, decide_every,
+#: The strategy's decision function, bound per strategy by :func:`kernel_for` (see ``_loop``).
+decide = None
+
+
+def _loop(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, sp, decide_every,
         cyc_t, cyc_v, cyc_grade, dt, n_steps, record_every, v0, omega0, gear0, soc0,
         test_mode, test_accel, test_brake):
     """Integrate ``n_steps`` steps.  ``test_mode``: 0 driver in the loop; 1 fixed pedals
@@ -513,3 +518,31 @@ def run(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, dec
     state = np.array([v, w_e, float(gear), 1.0 if locked else 0.0, delta, delta_dot,
                       t0 + n_steps * dt, soc, v_p, v_i, t_isa])
     return out, energy, state
+
+
+_KERNELS = {}
+
+
+def kernel_for(decide_fn):
+    """The loop compiled with ``decide_fn`` (a strategy's compiled ``decide``) bound in.
+
+    Each strategy gets its own copy of :func:`_loop` whose global ``decide`` is that
+    strategy's function, named after the strategy's module, function and source hash, so
+    that numba caches one kernel per strategy on disk and a changed strategy compiles anew.
+    (Passing ``decide`` as an argument instead would make every process compile the loop:
+    numba's type for a function argument carries its address.)
+    """
+    py = getattr(decide_fn, "py_func", decide_fn)
+    key = (py.__module__, py.__qualname__)
+    if key not in _KERNELS:
+        try:
+            source = inspect.getsource(py).encode()
+        except (OSError, TypeError):          # defined interactively: hash its byte code
+            source = py.__code__.co_code + repr(py.__code__.co_consts).encode()
+        digest = hashlib.sha1(source).hexdigest()[:10]
+        name = f"run__{py.__module__.rsplit('.', 1)[-1]}_{py.__name__}_{digest}"
+        fn = types.FunctionType(_loop.__code__, {**_loop.__globals__, "decide": decide_fn}, name)
+        fn.__qualname__ = name
+        fn.__doc__ = _loop.__doc__
+        _KERNELS[key] = fn if NO_JIT else jit(fn)
+    return _KERNELS[key]

@@ -88,10 +88,10 @@ def _run(veh, cyc, strategy, dt_s, sample_dt_s, initial_soc, v0, mode, accel, br
         acc = acc._replace(electrical_W=0.0)
 
     start = time.perf_counter()
-    out, energy, state = kernel.run(
+    out, energy, state = kernel.kernel_for(strategy.decide)(
         veh.engine, veh.torque_converter, veh.transmission, veh.driveline, veh.body, veh.driver, acc,
         veh.isa or NULL_ISA, veh.battery or NULL_BATTERY, veh.is_hybrid, elec_on_battery,
-        strategy.decide, strategy.params(), decide_every,
+        strategy.params(), decide_every,
         np.ascontiguousarray(cyc.time_s), np.ascontiguousarray(cyc.speed_m_s),
         np.ascontiguousarray(cyc.grade_rad), dt_s, n_steps, record_every, float(v0), w0, gear0, soc0,
         TEST_MODES[mode], float(accel), float(brake))

@@ -259,5 +259,7 @@ def test_a_new_strategy_runs_without_touching_the_loop(hybrid):
     assert driving.sum() > 100
     on_target = np.abs(s["isa_torque_Nm"][driving] + 30.0) < 1.0      # all but the lagging first samples
     assert on_target.mean() > 0.9
-    assert res.summary()["soc_final"] > 0.5
-    assert res.summary()["strategy"] == "constant-generator"
+    summary = res.summary()
+    assert summary["isa_generator_energy_kJ"] > 100.0 and summary["isa_motor_energy_kJ"] < 50.0
+    assert summary["engine_off_time_s"] == 0.0          # it never asks for shut-off
+    assert summary["strategy"] == "constant-generator"

@@ -268,8 +268,9 @@ def render_html(report: dict, results: dict, figures: dict) -> str:
              '<a href="#model">Model and parameters</a><a href="#calibration">Calibration</a>'
              '<a href="#metadata">Run metadata</a></nav>',
              '<h2 id="tables">Tables 2 and 3: isasim beside the paper</h2><div class="tables">',
-             "<div>" + _table(table2_rows(report)) + '<p class="small">Table 2: fuel over the schedule, 50 % '
-             "initial and final SOC for the hybrid (charge-balanced).</p></div>",
+             "<div>" + _table(table2_rows(report)) + '<p class="small">Table 2: fuel over the schedule. '
+             "The paper's hybrid starts and ends at 50 % SOC; ours is charge-balanced: "
+             f"{_e(report.get('runs', {}).get('isa', {}).get('charge_balance') or 'n/a')}.</p></div>",
              "<div>" + _table(table3_rows(report)) + '<p class="small">Table 3: contribution c_k = F(without '
              "function k) - F(ISA); shares = 100 c_k / sum(c); interaction = 100 (S - sum(c)) / S with S the "
              "total saving.</p></div></div>",

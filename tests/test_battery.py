@@ -236,3 +236,16 @@ def test_build_rejects_large_terminal_resistance():
     with pytest.raises(ValueError, match="r_terminal_ohm"):
         bat.build_battery(packaged_table(), r_terminal_ohm=0.05)
     bat.build_battery(packaged_table(), r_terminal_ohm=0.0229)
+
+
+@pytest.mark.parametrize("soc, i_dis, i_chg", [(0.2, 62.8684, 82.3393), (0.4, 115.696, 76.1228),
+                                             (0.6, 112.846, 65.5806), (0.8, 114.5, 29.1846)])
+def test_module_current_limits_match_advisor(soc, i_dis, i_chg):
+    """Current limits at the 9.5 V / 16.5 V module limits: ADVISOR ESS_PB12's derived values
+    (shared/data/advisor/ess_pb12_hawker_genesis_vs_soc.csv, i_*_max_at_v*_A)."""
+    import isasim
+    from isasim.components.battery import module_current_limits
+    bat = isasim.load_vehicle("hmmwv-isa").battery
+    got_dis, got_chg = module_current_limits(bat, soc)
+    assert float(got_dis) == pytest.approx(i_dis, rel=1e-4)
+    assert float(got_chg) == pytest.approx(i_chg, rel=1e-4)

@@ -271,18 +271,25 @@ def capacitor_energy_J(p, v_p, v_i):
 # ----------------------------------------------------------------------------------
 # Plain-numpy helpers (figures, audit, tests)
 # ----------------------------------------------------------------------------------
-def module_power_limits(p, soc):
-    """Per-module ``(P_dis, P_chg)`` [W] at rest (v_p = v_i = 0) vs SOC: the paper's Figs. 3-4.
-
-    ``soc`` may be a scalar or an array; the SOC window is not applied.
-    """
+def module_current_limits(p, soc):
+    """Per-module ``(I_dis, I_chg)`` [A] at rest vs SOC: the currents that bring the terminal
+    voltage to ``V_min`` (discharge, ``(Voc - V_min)/R_dis``) and ``V_max`` (charge,
+    ``(V_max - Voc)/R_chg``) with the steady resistance; the SOC window is not applied."""
     soc = np.asarray(soc, dtype=np.float64)
     voc = np.interp(soc, p.soc_axis, p.voc_V)
     r_dis = np.interp(soc, p.soc_axis, p.r_int_discharge_ohm) + p.r_terminal_ohm
     r_chg = np.interp(soc, p.soc_axis, p.r_int_charge_ohm) + p.r_terminal_ohm
-    p_dis = np.maximum(p.v_min_module_V * (voc - p.v_min_module_V) / r_dis, 0.0)
-    p_chg = np.maximum(p.v_max_module_V * (p.v_max_module_V - voc) / r_chg, 0.0)
-    return p_dis, p_chg
+    return np.maximum((voc - p.v_min_module_V) / r_dis, 0.0), np.maximum((p.v_max_module_V - voc) / r_chg, 0.0)
+
+
+def module_power_limits(p, soc):
+    """Per-module ``(P_dis, P_chg)`` [W] at rest (v_p = v_i = 0) vs SOC: the paper's Figs. 3-4.
+
+    The power at the voltage limit times the current limit of :func:`module_current_limits`;
+    ``soc`` may be a scalar or an array; the SOC window is not applied.
+    """
+    i_dis, i_chg = module_current_limits(p, soc)
+    return p.v_min_module_V * i_dis, p.v_max_module_V * i_chg
 
 
 def stored_energy_J(p, soc0, soc1):

@@ -194,32 +194,29 @@ def friction_torque(p, speed):
 def fuel_for_torque(p, speed, torque):
     """Fuel per cylinder per cycle [kg] that gives brake ``torque`` at ``speed`` (table inverse).
 
-    The table is bilinear, hence linear in fuel at a fixed speed within each cell,
-    so the inverse is exact.  Returns NaN outside [motoring, table maximum].
+    :func:`fuel_for_torque_jit`, but NaN outside [motoring torque, table maximum]
+    instead of clamped.
     """
-    ax = p.speed_axis_rad_s
-    i = int(np.clip(np.searchsorted(ax, speed) - 1, 0, ax.size - 2))
-    a = float(np.clip((speed - ax[i]) / (ax[i + 1] - ax[i]), 0.0, 1.0))
-    row = (1 - a) * p.torque_table_Nm[i] + a * p.torque_table_Nm[i + 1]
-    if torque < row[0] or torque > row[-1]:
+    if not brake_torque(p, speed, 0.0) <= torque <= brake_torque(p, speed, p.fuel_axis_kg[-1]):
         return np.nan
-    return float(np.interp(torque, row, p.fuel_axis_kg))
+    return float(fuel_for_torque_jit(p, speed, torque))
 
 
 def bsfc_g_kWh(p, speed, torque):
-    """Brake specific fuel consumption [g/kWh] at a steady point (NaN where power <= 0)."""
-    power = speed * torque
-    if torque <= 0.0 or speed <= 0.0 or power <= 0.0:
+    """Brake specific fuel consumption [g/kWh] at a steady point: :func:`bsfc_jit`, NaN where the
+    power is not positive or the torque is beyond the table."""
+    if np.isnan(fuel_for_torque(p, speed, torque)):
         return np.nan
-    m_f = fuel_for_torque(p, speed, torque)
-    return fuel_flow(p, speed, m_f) * 3.6e9 / power
+    value = float(bsfc_jit(p, speed, torque))
+    return value if np.isfinite(value) else np.nan
 
 
 @jit
 def fuel_for_torque_jit(p, speed, torque):
-    """Compiled table inverse: fuel per cylinder per cycle [kg] for brake ``torque`` at ``speed``.
+    """Table inverse: fuel per cylinder per cycle [kg] for brake ``torque`` at ``speed``.
 
-    Clamped to [0, table maximum]; the same exact inverse as :func:`fuel_for_torque`.
+    The table is bilinear, hence linear in fuel at a fixed speed within each cell, so the
+    inverse is exact.  Clamped to [0, table maximum].
     """
     i, a = bracket(speed, p.speed_axis_rad_s)
     tab = p.torque_table_Nm

@@ -150,6 +150,12 @@ def full_load_fuel(p, speed):
 
 
 @jit
+def boost_limited_fuel(p, m_full, boost):
+    """Most fuel per cylinder per cycle [kg] the present boost allows: m_full (f_na + (1 - f_na) b)."""
+    return m_full * (p.boost_na_fraction + (1.0 - p.boost_na_fraction) * boost)
+
+
+@jit
 def fuel_command(p, demand, speed, boost, idle_integral):
     """Fuel-injection controller: fuel per cylinder per cycle [kg] for a demand fraction.
 
@@ -167,7 +173,7 @@ def fuel_command(p, demand, speed, boost, idle_integral):
     if m_gov > m_f:
         m_f = m_gov
     # boost (turbo-lag) limit
-    m_boost = m_full * (p.boost_na_fraction + (1.0 - p.boost_na_fraction) * boost)
+    m_boost = boost_limited_fuel(p, m_full, boost)
     if m_f > m_boost:
         m_f = m_boost
     if m_f < 0.0:

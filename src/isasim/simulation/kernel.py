@@ -35,7 +35,8 @@ import numpy as np
 
 from .._jit import NO_JIT, jit
 from ..interp import interp1
-from ..components.engine import (brake_torque, fuel_flow, fuel_command, boost_rate, full_load_fuel,
+from ..components.engine import (brake_torque, boost_limited_fuel, fuel_flow, fuel_command, boost_rate,
+                                 full_load_fuel,
                                  fuel_for_torque_jit)
 from ..components.torque_converter import fluid_torques
 from ..components.transmission import shift_decision, lockup_command
@@ -219,7 +220,7 @@ def _loop(pe, ptc, ptx, pdl, pb, pd, pa, pi, pbat, has_isa, elec_on_battery_W, s
         # ---- driver's torque request and the engine's present capability
         m_full = full_load_fuel(pe, w_e)
         t_driver = brake_torque(pe, w_e, accel * m_full)
-        t_full = brake_torque(pe, w_e, m_full * (pe.boost_na_fraction + (1.0 - pe.boost_na_fraction) * boost))
+        t_full = brake_torque(pe, w_e, boost_limited_fuel(pe, m_full, boost))
         f_brake_req = brake * pdl.brake_force_max_N
 
         # ---- power management at its decision rate; the ISA limits (eqs. 4, 5: machine curve and

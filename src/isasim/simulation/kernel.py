@@ -35,9 +35,8 @@ import numpy as np
 
 from .._jit import NO_JIT, jit
 from ..interp import interp1
-from ..components.engine import (brake_torque, boost_limited_fuel, fuel_flow, fuel_command, boost_rate,
-                                 full_load_fuel,
-                                 fuel_for_torque_jit)
+from ..components.engine import (boost_limited_fuel, boost_rate, brake_torque, fuel_command, fuel_flow,
+                                 fuel_for_torque_jit, full_load_fuel)
 from ..components.torque_converter import fluid_torques
 from ..components.transmission import shift_decision, lockup_command
 from ..components.vehicle_body import aero_force, grade_force, heave_accel

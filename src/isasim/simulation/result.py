@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from ..components.battery import capacitor_energy_J, stored_energy_J
+from .kernel import equivalent_masses
 from ..units import L_PER_US_GALLON, M_PER_MILE, MPH_TO_M_S
 
 
@@ -167,12 +168,9 @@ def _plain(value):
 
 
 def kinetic_energy(vehicle, v, omega_e, gear):
-    """Kinetic energy [J] of vehicle, rotating driveline and engine shaft."""
-    b, dl, tc, tx = vehicle.body, vehicle.driveline, vehicle.torque_converter, vehicle.transmission
-    r = b.wheel_radius_m
-    g = tx.ratios[gear] * dl.transfer_ratio * dl.axle_ratio
-    m_eq = b.mass_kg + (dl.wheel_inertia_kgm2 + dl.prop_inertia_kgm2 * dl.axle_ratio**2
-                        + tc.turbine_inertia_kgm2 * g * g) / (r * r)
+    """Kinetic energy [J] of vehicle, rotating driveline and engine shaft (``gear`` 0-based)."""
+    _, m_eq = equivalent_masses(vehicle.body, vehicle.driveline, vehicle.torque_converter,
+                                vehicle.transmission.ratios[gear])
     return 0.5 * m_eq * v * v + 0.5 * vehicle.engine.inertia_kgm2 * omega_e**2
 
 

@@ -87,3 +87,12 @@ def test_steady_cruise_fuel_equals_bsfc_map_at_the_road_load_point(hmmwv):
     assert s["engine_torque_Nm"][tail].mean() == pytest.approx(t_engine, rel=5e-3)
     assert s["fuel_rate_kg_s"][tail].mean() == pytest.approx(expected, rel=5e-3)
     assert s["fuel_rate_kg_s"][tail].std() < 0.01 * expected
+
+
+def test_bsfc_edge_cases(hmmwv):
+    p = hmmwv.engine
+    w = 800 * RPM_TO_RAD_S
+    assert np.isnan(eng.bsfc_g_kWh(p, w, 0.0)) and np.isnan(eng.bsfc_g_kWh(p, w, -10.0))
+    assert np.isnan(eng.bsfc_g_kWh(p, w, 5000.0))                      # beyond the table
+    assert eng.bsfc_g_kWh(p, w, 2.2e-309) == np.inf                     # vanishing but positive power
+    assert eng.bsfc_g_kWh(p, w, 300.0) == pytest.approx(eng.bsfc_jit(p, w, 300.0))

@@ -211,10 +211,9 @@ def fuel_for_torque(p, speed, torque):
 def bsfc_g_kWh(p, speed, torque):
     """Brake specific fuel consumption [g/kWh] at a steady point: :func:`bsfc_jit`, NaN where the
     power is not positive or the torque is beyond the table."""
-    if np.isnan(fuel_for_torque(p, speed, torque)):
+    if torque <= 0.0 or speed <= 0.0 or speed * torque <= 0.0 or np.isnan(fuel_for_torque(p, speed, torque)):
         return np.nan
-    value = float(bsfc_jit(p, speed, torque))
-    return value if np.isfinite(value) else np.nan
+    return float(bsfc_jit(p, speed, torque))
 
 
 @jit

@@ -51,23 +51,6 @@ def test_load_compiles_the_python_copy_once():
     assert _jit.load(_square, (2.0,)) == (0.0, "in memory")
 
 
-def test_warm_in_background_needs_two_cores():
-    case = warm.WarmCase(isasim.load_vehicle("hmmwv"))
-    with warm.in_background([case], cores=1) as child:
-        assert child is None
-    with warm.in_background([], cores=2) as child:
-        assert child is None
-
-
-def test_warm_in_background_runs_the_cases_in_a_child():
-    case = warm.WarmCase(isasim.load_vehicle("hmmwv"))
-    with warm.in_background([case], cores=2) as child:
-        child.join(120)
-        assert child.exitcode == 0                 # the kernel is now in numba's disk cache
-    warm.warm_up([case])                           # here: read from the cache (or in memory)
-    assert not child.is_alive()
-
-
 @jit(cache=False)
 def _cube(x):
     return x * _square(x)
@@ -132,59 +115,13 @@ def test_a_notebooks_function_reaches_a_worker_whose_main_lacks_it():
     assert out.stdout.decode().strip() == "6.0"
 
 
-PARENT = """
-import sys, time, isasim
-from isasim.simulation import warm
-case = warm.WarmCase(isasim.load_vehicle("hmmwv"), None, "end-with-parent-test")
-with warm.in_background([case], cores=2) as child:
-    print(child.pid, flush=True)
-    time.sleep(60)
-"""
-
-
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
-@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
-def test_the_background_child_ends_with_a_killed_parent(tmp_path, monkeypatch):
-    """A parent ended by SIGKILL (or SIGTERM) runs no clean-up: the kernel ends the child."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import tempfile
-    import time
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))              # the lock files go there
-    env = {**os.environ, "TMPDIR": str(tmp_path)}
-    with warm.kernel_lock("NoneType-False-end-with-parent-test"):      # the child waits on it
-        parent = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True, env=env)
-        pid = int(parent.stdout.readline())
-        parent.kill()
-        parent.wait()
-        deadline = time.monotonic() + 10.0
-        while _alive(pid) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        alive = _alive(pid)
-        if alive:
-            os.kill(pid, signal.SIGKILL)
-    assert not alive
-
-
-def test_one_usable_core_starts_no_background_child(monkeypatch):
-    """``taskset -c 0`` or a one-core cpuset: the machine has more cores than the process may use
-    (a child there doubled the shared components' compilation on the one core: 17.0 -> 20.1 s)."""
+def test_one_usable_core_by_affinity(monkeypatch):
+    """``taskset -c 0`` or a one-core cpuset: the machine has more cores than the process may use."""
     if not hasattr(__import__("os"), "sched_getaffinity"):
         pytest.skip("no CPU affinity on this platform")
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0})
     monkeypatch.setattr("os.cpu_count", lambda: 8)
     assert warm.usable_cores() == 1
-    with warm.in_background([warm.WarmCase(isasim.load_vehicle("hmmwv"))]) as child:
-        assert child is None
 
 
 OLD_STYLE = """
@@ -254,9 +191,7 @@ def test_cgroup_cpu_quota(tmp_path, text, cores):
     assert warm.cpu_quota(tmp_path / "missing") is None
 
 
-def test_a_cpu_quota_of_one_core_starts_no_background_child(monkeypatch):
+def test_a_cpu_quota_of_one_core(monkeypatch):
     monkeypatch.setattr(warm, "cpu_quota", lambda path=None: 1.0)
     monkeypatch.setattr("os.cpu_count", lambda: 8)
     assert warm.usable_cores() == 1
-    with warm.in_background([warm.WarmCase(isasim.load_vehicle("hmmwv"))]) as child:
-        assert child is None

@@ -61,7 +61,6 @@ from .simulation.ablation import base_strategy, correction_rate
 from .simulation.charge_balance import correct_at_rate, search_balanced
 from .simulation.result import Result
 from .simulation.simulate import simulate
-from .simulation.warm import WarmCase, in_background, warm_up
 from .strategies import PaperStrategy
 from .vehicle import load_vehicle
 
@@ -168,18 +167,13 @@ def simulate_runs(log=None, hybrid_changes: dict | None = None) -> dict:
     results = {}
     soc0 = rate = None
     t_start = time.perf_counter()
-    hybrid = [WarmCase(_vehicle("hmmwv-isa", hybrid_changes), PaperStrategy())]
-    with in_background(list(hybrid)):      # the hybrid's kernel compiles there while the truck runs here
-        for i, (key, spec, strategy) in enumerate(RUNS, start=1):
-            log(f"[{i}/{len(RUNS)}] {key}: {_vehicle_label(spec)} on {CYCLE} ... ")
-            start = time.perf_counter()
-            if strategy is not None and hybrid:
-                warm_up(hybrid)      # waits for the background compilation, then reads it from the cache
-                hybrid = []
-            results[key] = _run(key, spec, strategy, cycle, hybrid_changes, soc0, rate, start)
-            if key == "isa":
-                soc0, rate = results[key].initial_state["soc"], results[key].meta["table3_rate"]
-            log(f"{results[key].meta['reproduce_wall_time_s']:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
+    for i, (key, spec, strategy) in enumerate(RUNS, start=1):
+        log(f"[{i}/{len(RUNS)}] {key}: {_vehicle_label(spec)} on {CYCLE} ... ")
+        start = time.perf_counter()
+        results[key] = _run(key, spec, strategy, cycle, hybrid_changes, soc0, rate, start)
+        if key == "isa":
+            soc0, rate = results[key].initial_state["soc"], results[key].meta["table3_rate"]
+        log(f"{results[key].meta['reproduce_wall_time_s']:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
     return results
 
 

@@ -15,6 +15,7 @@ from ..cycles import Cycle, load_cycle
 from ..errors import InputError
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
 from ..strategies.base import bind
+from ..strategies.default import shared as shared_decide
 from ..vehicle import Vehicle, load_vehicle
 from . import books, kernel
 from .plant import plant_of
@@ -236,8 +237,9 @@ def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_so
     cfg = kernel.Settings(float(dt_s), n_steps, record_every, decide_every, float(v0), float(w0), int(gear0),
                           float(soc0))
 
-    loop = kernel.kernel_for(strategy.decide, pedal_fn)
-    args = (plant, sp, sstate, pedals, np.ascontiguousarray(cyc.time_s), np.ascontiguousarray(cyc.speed_m_s),
+    decide, sp_loop = shared_decide(strategy.decide, sp)      # the default strategies share one loop
+    loop = kernel.kernel_for(decide, pedal_fn)
+    args = (plant, sp_loop, sstate, pedals, np.ascontiguousarray(cyc.time_s), np.ascontiguousarray(cyc.speed_m_s),
             np.ascontiguousarray(cyc.grade_rad), cfg)
     try:
         load_s, loaded = load_kernel(loop, args)

@@ -1,4 +1,4 @@
-"""Getting compiled kernels ready before the runs that need them: in this process, or in another.
+"""Getting compiled kernels ready before the runs that need them.
 
 A kernel is the loop compiled for one strategy (and one model); its machine code depends on the
 argument types, not on their values, so a 2 s run at rest (:data:`WARM_CYCLE`) makes it ready: it
@@ -7,10 +7,8 @@ is compiled (an empty numba cache, about 5-10 s) or read from numba's disk cache
 * :func:`warm_up` makes each case's kernel ready in this process, one kernel at a time under a
   lock file of its own, so that processes warming the same kernels share the work: one compiles
   and writes it to the disk cache while another compiles the next, then each reads the rest.
-* :func:`in_background` starts a process that warms cases while this one goes on (`isasim
-  reproduce` compiles the hybrid's kernel there while it runs the conventional truck: on 2
-  cores the two compilations overlap).  Calling :func:`warm_up` for the same cases afterwards
-  waits for that process's lock and then reads the kernel from the cache.
+* The default strategies of the conventional truck and of the hybrid share one kernel
+  (:mod:`isasim.strategies.default`), and so one lock.
 """
 from __future__ import annotations
 
@@ -18,7 +16,6 @@ import contextlib
 import math
 import multiprocessing
 import os
-import signal
 import sys
 import tempfile
 import threading
@@ -56,11 +53,26 @@ def warm_up(cases) -> None:
     start = os.getpid() % len(cases)
     for case in cases[start:] + cases[:start]:
         kw = {} if case.model == "forward" else {"model": case.model}
-        with kernel_lock(f"{type(case.strategy).__name__}-{case.vehicle.is_hybrid}-{case.model}-{_sources()}"):
+        with kernel_lock(f"{_kernel_name(case)}-{case.model}-{_sources()}"):
             try:
                 simulate(case.vehicle, WARM_CYCLE, case.strategy, **kw)
             except Exception:              # noqa: BLE001 - the real run reports it
                 pass
+
+
+def _kernel_name(case) -> str:
+    """What names a case's kernel: the decide the forward loop is compiled with (one for both
+    default strategies), the powertrain for another model."""
+    from ..strategies.default import loop_decide
+    from .simulate import default_strategy
+    try:
+        if case.model != "forward":
+            return f"hybrid-{case.vehicle.is_hybrid}"
+        strategy = default_strategy(case.vehicle) if case.strategy is None else case.strategy
+        py = getattr(loop_decide(strategy.decide), "py_func", strategy.decide)
+        return f"{py.__module__}.{py.__qualname__}"
+    except Exception:                      # noqa: BLE001 - not a valid case: the real run reports it
+        return f"{type(case.strategy).__name__}-{getattr(case.vehicle, 'is_hybrid', None)}"
 
 
 def _sources() -> str:
@@ -108,33 +120,6 @@ def start_method() -> str:
     return "spawn"
 
 
-@contextlib.contextmanager
-def in_background(cases, cores=None):
-    """Warm ``cases`` (:func:`warm_up`) in a child process while the block runs; the child is
-    ended when the block ends (or at a Ctrl-C).  Nothing is started on a single core (``cores``:
-    default: the cores this process may run on, :func:`usable_cores`), where it could only slow
-    this process down, or with no cases."""
-    cases = list(cases)
-    cores = usable_cores() if cores is None else cores
-    if cores < 2 or not cases:
-        yield None
-        return
-    child = multiprocessing.get_context(start_method()).Process(target=_warm_child, args=(cases, os.getpid()),
-                                                                name="isasim-warm-up", daemon=True)
-    child.start()
-
-    def end():
-        if child.is_alive():
-            child.kill()
-
-    try:
-        with interrupts.on_interrupt(end):
-            yield child
-    finally:
-        end()
-        child.join()
-
-
 #: cgroup v2's CPU bandwidth limit of this process's group (``docker --cpus``, Kubernetes' CPU limit).
 CPU_MAX = "/sys/fs/cgroup/cpu.max"
 
@@ -162,28 +147,4 @@ def cpu_quota(path=CPU_MAX) -> float | None:
         return None
 
 
-def _warm_child(cases, parent):
-    signal.signal(signal.SIGINT, signal.SIG_IGN)      # the parent handles Ctrl-C and ends this process
-    with contextlib.suppress(ValueError, OSError):
-        signal.set_wakeup_fd(-1)                      # (a forked child: not the parent's Ctrl-C pipe)
-    _end_with(parent)
-    warm_up(cases)
-
-
-def _end_with(parent):
-    """Linux: have the kernel end this process when its parent ends (``PR_SET_PDEATHSIG``).  A
-    parent ended by SIGTERM or SIGKILL (``kill``, ``timeout``, a batch system, the OOM killer)
-    runs no clean-up: the child went on compiling alone, holding the parent's stdout and stderr
-    open, so a caller reading them (``subprocess.run(..., capture_output=True)``) waited for it."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)    # 1: PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        return
-    if os.getppid() != parent:                        # the parent ended before the call
-        os._exit(0)
-
-
-__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "in_background", "usable_cores"]
+__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "usable_cores"]

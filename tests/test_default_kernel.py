@@ -1,0 +1,85 @@
+"""The default strategies' shared loop (isasim.strategies.default): one kernel for the conventional
+truck and the hybrid, and the same numbers as each strategy's own loop."""
+import numpy as np
+import pytest
+
+import isasim
+from isasim import _jit
+from isasim.components.driver import DRIVER, driver_pedals
+from isasim.simulation import kernel
+from isasim.simulation.plant import plant_of
+from isasim.simulation.simulate import default_strategy
+from isasim.simulation.warm import WarmCase, _kernel_name
+from isasim.strategies import EcmsStrategy, NoStrategy, PaperStrategy
+from isasim.strategies.base import bind, decide_none
+from isasim.strategies.default import NONE, PAPER, decide_default, loop_decide, shared
+from isasim.strategies.paper import PaperParams, decide_paper
+
+CONV, HYBRID = isasim.load_vehicle("hmmwv"), isasim.load_vehicle("hmmwv-isa")
+
+
+def test_both_default_strategies_get_the_one_loop():
+    for veh in (CONV, HYBRID):
+        strategy = default_strategy(veh)
+        sp, _ = bind(strategy, veh, 0.02)
+        decide, sp_loop = shared(strategy.decide, sp)
+        assert decide is decide_default and loop_decide(strategy.decide) is decide_default
+        assert sp_loop[0] == (PAPER if veh.is_hybrid else NONE)
+        assert sp_loop[2 if veh.is_hybrid else 1] == sp
+    assert kernel.kernel_for(decide_default, driver_pedals) is kernel.kernel_for(
+        loop_decide(NoStrategy().decide), driver_pedals)
+
+
+def test_other_strategies_keep_their_own_loop():
+    strategy = EcmsStrategy()
+    sp = object()
+    assert shared(strategy.decide, sp) == (strategy.decide, sp)
+    assert loop_decide(strategy.decide) is strategy.decide
+
+
+def test_the_unchosen_slot_and_coerced_values_have_the_annotated_types():
+    """A field given as an int (``shutoff=1``) is a float in the loop's parameters: the same types,
+    so the same compiled loop, and the same value."""
+    floats = PaperParams(*[float(i) for i in range(len(PaperParams._fields))])
+    ints = PaperParams(*range(len(PaperParams._fields)))
+    a, b = shared(decide_paper, floats)[1], shared(decide_paper, ints)[1]
+    assert a == b and all(type(v) is float for v in b[2])
+    assert all(type(v) is float for v in shared(decide_none, NoStrategy().params())[1][2])
+
+
+def test_decide_default_passes_through():
+    """Called as Python: what the chosen decide returns, for the conventional and the hybrid."""
+    x = isasim.strategies.DecisionInputs(*([0.0] * len(isasim.strategies.DecisionInputs._fields)))
+    assert _jit.plain(decide_default)(shared(decide_none, NoStrategy().params())[1], None, x, np.zeros(1)) \
+        == (0.0, True, 0)
+
+
+def test_warm_up_locks_the_shared_loop_once():
+    """A sweep of both powertrains warms one kernel under one lock, not the same kernel twice."""
+    assert _kernel_name(WarmCase(CONV)) == _kernel_name(WarmCase(HYBRID)) \
+        == _kernel_name(WarmCase(HYBRID, PaperStrategy(shutoff=False)))
+    assert _kernel_name(WarmCase(HYBRID, EcmsStrategy())) != _kernel_name(WarmCase(HYBRID))
+
+
+def _own_and_shared(veh, cycle):
+    """The loop's outputs with the strategy's own kernel and with the shared one."""
+    strategy = default_strategy(veh)
+    sp, state = bind(strategy, veh, 0.02)
+    cfg = kernel.Settings(0.02, int(round(cycle.time_s[-1] / 0.02)), 5, 5, 0.0, float(veh.engine.idle_speed_rad_s),
+                          1, float(veh.initial_soc) if veh.is_hybrid else 0.0)
+    rest = (DRIVER, np.ascontiguousarray(cycle.time_s), np.ascontiguousarray(cycle.speed_m_s),
+            np.ascontiguousarray(cycle.grade_rad), cfg)
+    own = kernel.kernel_for(strategy.decide, driver_pedals)(plant_of(veh), sp, state.copy(), *rest)
+    decide, sp_loop = shared(strategy.decide, sp)
+    one = kernel.kernel_for(decide, driver_pedals)(plant_of(veh), sp_loop, state.copy(), *rest)
+    return own, one
+
+
+@pytest.mark.parametrize("veh", [HYBRID], ids=["hybrid"])
+def test_the_shared_loop_gives_the_own_loops_numbers_bit_for_bit(veh):
+    """The hybrid (shut-off, regeneration, load-point shifting all exercised on udds): every
+    output row, total, final state and strategy state identical to the paper strategy's own loop.
+    (The conventional truck's own loop is not compiled here: its decide returns constants.)"""
+    own, one = _own_and_shared(veh, isasim.load_cycle("udds"))
+    for a, b in zip(own, one):
+        np.testing.assert_array_equal(a, b)

@@ -62,17 +62,42 @@ def reproduce_time(cache=None):
 
 
 MEMORY = """
-import resource, tempfile
+import os, resource, tempfile, threading, time
 from isasim.reproduce import reproduce
+peak, done = {}, []
+
+def rss(pid):
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            return next(int(line.split()[1]) for line in fh if line.startswith("VmRSS"))
+    except (OSError, StopIteration):
+        return 0
+
+def poll():                          # the drawing processes' own peak (Linux; /proc)
+    while not done:
+        try:
+            kids = open(f"/proc/{os.getpid()}/task/{os.getpid()}/children").read().split()
+        except OSError:
+            kids = []
+        for pid in kids:
+            peak[pid] = max(peak.get(pid, 0), rss(pid))
+        time.sleep(0.01)
+
+watcher = threading.Thread(target=poll, daemon=True)
+watcher.start()
 with tempfile.TemporaryDirectory() as out:
     reproduce(out, force=True, log=lambda text: None)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+done.append(1)
+watcher.join()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, max(peak.values(), default=0))
 """
 
 
 def reproduce_memory():
     """``(own, child)`` peak RSS [MiB] of `isasim reproduce` (warm cache) in a fresh process: its own,
-    and the largest of the processes it starts (the background compilation, the figures' drawing)."""
+    and the largest of the processes it starts (the figures' drawing), sampled every 10 ms from
+    /proc (0 where there is none; ``RUSAGE_CHILDREN`` would report a forked child's inherited
+    high-water mark, the parent's RSS at the fork, not its own)."""
     out = subprocess.run([sys.executable, "-c", MEMORY], capture_output=True, text=True, check=True)
     own, child = (int(v) / 1024 for v in out.stdout.split())
     return own, child

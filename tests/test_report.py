@@ -68,6 +68,23 @@ def test_outputs_written(job):
     assert not [p for p in out.rglob(".*")]                         # no temporary files left
 
 
+def test_table3_runs_saved_whole_and_summarised_before_their_series_are_dropped(job, monkeypatch):
+    """Each run is written and summarised as soon as it is done; only the figures' runs keep their
+    series in memory (issue 12: peak RSS).  The saved files are whole, and summary.json's runs
+    are the saved runs' summaries."""
+    out, report = job
+    for key, _, _ in rep.RUNS:
+        saved = isasim.Result.load(out / rep.RUNS_DIR / key)
+        assert len(saved.series["time_s"]) > 100, key
+        volatile = ("wall_time_s", "load_time_s", "kernel_load")
+        assert {k: v for k, v in jsonable(saved.summary()).items() if k not in volatile} == \
+            {k: v for k, v in report["runs"][key].items() if k not in volatile}, key
+    monkeypatch.setattr(rep, "CYCLE", "nycc")
+    kept = {}
+    rep.simulate_runs(log=lambda text: None, on_result=lambda key, r: kept.setdefault(key, r))
+    assert list(kept) == [key for key, _, _ in rep.RUNS] and all(len(r.series["time_s"]) for r in kept.values())
+
+
 def test_self_contained(page):
     doc = parse(page)
     lowered = page.lower()

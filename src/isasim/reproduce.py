@@ -101,6 +101,8 @@ PROTOCOL = ("every hybrid case starts from the full hybrid's initial SOC ({soc:.
 DEFAULT_OUT_DIR = "isasim-out"
 SUMMARY_NAME = "summary.json"
 RUNS_DIR = "runs"
+#: The runs the figures draw: the others' time series are dropped from memory once written.
+FIGURE_RUNS = ("conventional", "isa")
 FIGURES_DIR = "figures"
 REPORT_NAME = "report.html"
 
@@ -132,28 +134,36 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, figures: bool = True, opt
     check_output_dir(out, output_names(figures, optimal), force)       # before any simulation
 
     t_start = time.perf_counter()
-    results = simulate_runs(log)
-    runs = {key: jsonable(result.summary()) for key, result in results.items()}
-    rate = results["isa"].meta.get("table3_rate")
-    report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
-              "wall_time_s": time.perf_counter() - t_start, "runs": runs,
-              "figures": {}, "report_html": None, "figures_wall_time_s": 0.0}
-    if optimal:
-        from .optimal.compare import reproduce_section
-        log(f"optimal: dynamic programming and its replay on {CYCLE} ... ")
-        start = time.perf_counter()
-        report["optimal"] = jsonable(reproduce_section(results, load_cycle(CYCLE)))
-        log(f"{time.perf_counter() - start:.1f} s\n")
     with staged_directory(out, force, output_names(figures, optimal)) as tmp:    # renamed to out when complete
-        for key, result in results.items():
+        runs, writing = {}, [0.0]
+
+        def keep(key, result):
+            """Write the run and book its summary as soon as it is done; a Table 3 run's series are then
+            dropped (only :data:`FIGURE_RUNS` are drawn): 4.4 MB each of the peak RSS (issue 12)."""
+            start = time.perf_counter()
             storage.write(result, tmp / RUNS_DIR / key)
+            runs[key] = jsonable(result.summary())
+            writing[0] += time.perf_counter() - start
+            return result if key in FIGURE_RUNS else replace(result, series={})
+
+        results = simulate_runs(log, on_result=keep)
+        rate = results["isa"].meta.get("table3_rate")
+        report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
+                  "wall_time_s": time.perf_counter() - t_start - writing[0], "runs": runs,
+                  "figures": {}, "report_html": None, "figures_wall_time_s": 0.0}
+        if optimal:
+            from .optimal.compare import reproduce_section
+            log(f"optimal: dynamic programming and its replay on {CYCLE} ... ")
+            start = time.perf_counter()
+            report["optimal"] = jsonable(reproduce_section(results, load_cycle(CYCLE)))
+            log(f"{time.perf_counter() - start:.1f} s\n")
         if figures:
             report.update(_draw(tmp, report, results, log, shown=out))
         write_files(tmp, {SUMMARY_NAME: report})
     return report
 
 
-def simulate_runs(log=None, hybrid_changes: dict | None = None) -> dict:
+def simulate_runs(log=None, hybrid_changes: dict | None = None, on_result=None) -> dict:
     """Run key -> :class:`~isasim.Result` of every entry of :data:`RUNS` over :data:`CYCLE`, by the
     Table 3 protocol (module docstring): the ``isa`` run's initial SOC searched, every hybrid run
     from it, each corrected at the one rate (``meta["table3_rate"]`` of the ``isa`` run holds it).
@@ -161,6 +171,8 @@ def simulate_runs(log=None, hybrid_changes: dict | None = None) -> dict:
     ``hybrid_changes`` (section -> key -> value) modifies every ``hmmwv-isa`` run's vehicle (for
     experiments, e.g. ``{"body": {"added_mass_kg": 0.0}}``).  Each Result's
     ``meta["reproduce_wall_time_s"]`` is its wall time, charge balancing included.
+    ``on_result(key, result)``, if given, gets each run as soon as it is done and returns what
+    to keep of it.
     """
     log = _stderr if log is None else log
     cycle = load_cycle(CYCLE)
@@ -171,9 +183,11 @@ def simulate_runs(log=None, hybrid_changes: dict | None = None) -> dict:
         log(f"[{i}/{len(RUNS)}] {key}: {_vehicle_label(spec)} on {CYCLE} ... ")
         start = time.perf_counter()
         results[key] = _run(key, spec, strategy, cycle, hybrid_changes, soc0, rate, start)
+        log(f"{results[key].meta['reproduce_wall_time_s']:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
+        if on_result is not None:
+            results[key] = on_result(key, results[key])
         if key == "isa":
             soc0, rate = results[key].initial_state["soc"], results[key].meta["table3_rate"]
-        log(f"{results[key].meta['reproduce_wall_time_s']:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
     return results
 
 

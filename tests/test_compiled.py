@@ -195,3 +195,71 @@ def test_a_cpu_quota_of_one_core(monkeypatch):
     monkeypatch.setattr(warm, "cpu_quota", lambda path=None: 1.0)
     monkeypatch.setattr("os.cpu_count", lambda: 8)
     assert warm.usable_cores() == 1
+
+
+class _Recorder:
+    """Stands for a compiled function: its ``compile`` writes the signature into a file."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def compile(self, sig):
+        with open(self.path, "a") as fh:
+            fh.write(f"{sig}\n")
+
+
+def test_compile_in_background_needs_two_cores_and_calls(tmp_path):
+    with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=1) as child:
+        assert child is None
+    with warm.compile_in_background([], cores=2) as child:
+        assert child is None
+    assert not (tmp_path / "x").exists()
+
+
+def test_compile_in_background_compiles_each_call_in_a_child(tmp_path):
+    rec = _Recorder(tmp_path / "x")
+    with warm.compile_in_background([(rec, ("a",)), (object(), ()), (rec, ("b",))], cores=2) as child:
+        child.join(60)
+        assert child.exitcode == 0            # a call that fails (no compile) is left to the loop
+    assert (tmp_path / "x").read_text().split() == ["('a',)", "('b',)"]
+
+
+PARENT = """
+import time
+from isasim.simulation import warm
+class Slow:
+    def compile(self, sig):
+        time.sleep(60)
+with warm.compile_in_background([(Slow(), ())], cores=2) as child:
+    print(child.pid, flush=True)
+    time.sleep(60)
+"""
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_the_background_child_ends_with_a_killed_parent():
+    """A parent ended by SIGKILL (or SIGTERM) runs no clean-up: the kernel ends the child."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    parent = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True)
+    pid = int(parent.stdout.readline())
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 10.0
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    alive = _alive(pid)
+    if alive:
+        os.kill(pid, signal.SIGKILL)
+    assert not alive

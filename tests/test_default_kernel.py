@@ -83,3 +83,40 @@ def test_the_shared_loop_gives_the_own_loops_numbers_bit_for_bit(veh):
     own, one = _own_and_shared(veh, isasim.load_cycle("udds"))
     for a, b in zip(own, one):
         np.testing.assert_array_equal(a, b)
+
+
+HYBRID_CALLS = """
+import isasim
+from isasim.simulation import kernel, simulate
+from isasim.simulation.plant import plant_of
+from isasim.simulation.warm import WARM_CYCLE
+from isasim.strategies.base import bind
+from isasim.strategies.default import shared
+from isasim.strategies.paper import decide_paper
+veh = isasim.load_vehicle("{vehicle}")
+strategy = isasim.strategies.PaperStrategy() if veh.is_hybrid else isasim.strategies.NoStrategy()
+sp, state = bind(strategy, veh, 0.02)
+calls = kernel.hybrid_calls(plant_of(veh), decide_paper, shared(strategy.decide, sp)[1][2], state)
+for fn, sig in calls:
+    fn.inner.compile(tuple(sig))
+simulate._compiling_alongside = lambda *args: __import__("contextlib").nullcontext()    # (no helper here)
+isasim.simulate(veh, WARM_CYCLE)           # compiles the loop: a call of other types would compile anew
+print([(fn.__name__, [str(s) for s in fn.inner.signatures]) for fn, sig in calls if len(fn.inner.signatures) != 1])
+"""
+
+
+@pytest.mark.parametrize("vehicle", ["hmmwv"])
+def test_hybrid_calls_are_what_the_loop_compiles(tmp_path, vehicle):
+    """What `isasim reproduce` has a second process compile (simulate.hybrid_calls) is what the
+    loop calls, with the same types: compiled first in a process with an empty cache, none is
+    compiled again by the loop.  (A call of other types would leave the second process's work
+    unused, a slower cold start but the same numbers.)  On the conventional truck, whose shared
+    loop compiles them too and whose run on an empty cache starts the helper: the same types
+    (its plant's ISA and battery records are placeholders of the hybrid's types)."""
+    import os
+    import subprocess
+    import sys
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", HYBRID_CALLS.format(vehicle=vehicle)], capture_output=True,
+                         text=True, env=env, check=True)
+    assert out.stdout.strip() == "[]"

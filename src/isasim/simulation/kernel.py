@@ -381,6 +381,48 @@ def _loop(plant, sp, sstate, pp, cyc_t, cyc_v, cyc_grade, cfg):
     return out, totals, final, sstate
 
 
+def on_disk(loop) -> bool:
+    """Whether numba's disk cache holds an index of ``loop`` (compiled before, by this or another
+    process); True where that cannot be told (numba's internals changed)."""
+    try:
+        return Path(loop._cache._cache_file._index_path).exists()
+    except AttributeError:
+        return True
+
+
+def hybrid_calls(plant, decide, sp, sstate):
+    """``[(function, argument types)]``: what the loop compiles for a hybrid besides what the
+    conventional truck needs, the strategy's ``decide`` and the battery's and the ISA's functions,
+    each with the types the loop passes it, in the order the loop first calls them.
+
+    A second process can compile these (and write them to numba's disk cache) while this one
+    compiles the loop, which then reads each one it reaches after the other process is done with
+    it (a run on an empty cache, :func:`isasim.simulation.simulate._compiling_alongside`).
+    ``decide`` is the one the loop calls: for the shared loop of the default strategies
+    (:mod:`isasim.strategies.default`, whose ``decide_default`` is inlined) ``decide_paper``
+    with its own parameters.  tests/test_default_kernel.py checks that the loop compiles each
+    with exactly these types.
+    """
+    import numba
+    from numba.core.types import boolean, float64
+    from ..strategies.default import typed
+    ty = numba.typeof
+    pe, pi, pbat = ty(plant.engine), ty(plant.isa), ty(plant.battery)
+    f8 = float64
+    x = ty(typed(DecisionInputs))
+    return [(bat.decision_limits, (pbat, f8, f8, f8, boolean)),
+            (isa_m.crank_torque_limits, (pi, f8, f8, f8, f8, f8, boolean)),
+            (decide, (ty(sp), ty(Components(plant.engine, plant.isa, plant.battery)), x, ty(sstate))),
+            (isa_m.torque_step, (f8,) * 7),
+            (bat.envelope_W, (pbat, f8, f8, f8, f8)),
+            (isa_m.may_exceed, (f8,) * 4),
+            (isa_m.torque_in_envelope, (pi, f8, f8, f8, f8)),
+            (eng.fuel_for_torque_jit, (pe, f8, f8)),
+            (isa_m.electrical_power_W, (pi, f8, f8)),
+            (bat.electrical_step, (pbat, f8, f8, f8, f8, f8)),
+            (bat.terminal_voltage, (pbat, f8, f8, f8))]
+
+
 _KERNELS = {}     # digest -> compiled loop
 _DIGESTS = {}     # function object -> digest of its source (a redefined function is a new object)
 _PACKAGE = []     # digest of the package's compiled sources, computed once

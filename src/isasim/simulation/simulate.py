@@ -1,6 +1,7 @@
 """Run a vehicle over a schedule: ``simulate(vehicle, cycle, strategy=None) -> Result``."""
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 
@@ -10,12 +11,13 @@ from ..components.driver import DRIVER, driver_pedals
 from ..components.accessories import accessory_torque
 from ..components.engine import fuel_flow, fuel_for_torque
 from ..components.vehicle_body import static_compression
-from .._jit import load as load_kernel, plain
+from .._jit import NO_JIT, load as load_kernel, plain
 from ..cycles import Cycle, load_cycle
 from ..errors import InputError
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
 from ..strategies.base import bind
-from ..strategies.default import shared as shared_decide
+from ..strategies.default import PAPER, decide_default, shared as shared_decide
+from ..strategies.paper import decide_paper
 from ..vehicle import Vehicle, load_vehicle
 from . import books, kernel
 from .plant import plant_of
@@ -219,6 +221,19 @@ def _strategy_for(veh, strategy, dt_s):
     return (strategy, *bind(strategy, veh, dt_s))
 
 
+def _compiling_alongside(loop, decide, plant, sp_loop, sstate):
+    """A block in which a second process compiles the hybrid's parts of the default strategies'
+    loop (:func:`kernel.hybrid_calls`), if this process is about to compile that loop on an empty
+    cache (no index of it on disk) and may start one (:func:`warm.compile_in_background`, forked
+    only): the loop then reads each part the helper has finished from numba's cache.  The
+    shared loop compiles these parts for the conventional truck too.  Else a block alone."""
+    if decide is not decide_default or NO_JIT or loop.signatures or kernel.on_disk(loop):
+        return contextlib.nullcontext()
+    from .warm import compile_in_background
+    return compile_in_background(kernel.hybrid_calls(plant, decide_paper, sp_loop[PAPER + 1], sstate),
+                                 fork_only=True)
+
+
 def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_soc, v0, gear0) -> Result:
     """Run the compiled loop with ``strategy`` and a pedal source; build the :class:`Result`."""
     _check_dt(dt_s)
@@ -242,7 +257,8 @@ def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_so
     args = (plant, sp_loop, sstate, pedals, np.ascontiguousarray(cyc.time_s), np.ascontiguousarray(cyc.speed_m_s),
             np.ascontiguousarray(cyc.grade_rad), cfg)
     try:
-        load_s, loaded = load_kernel(loop, args)
+        with _compiling_alongside(loop, decide, plant, sp_loop, sstate):
+            load_s, loaded = load_kernel(loop, args)
         start = time.perf_counter()
         out, totals, state, sstate = loop(*args)
     except Exception as exc:

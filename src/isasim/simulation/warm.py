@@ -9,6 +9,10 @@ is compiled (an empty numba cache, about 5-10 s) or read from numba's disk cache
   and writes it to the disk cache while another compiles the next, then each reads the rest.
 * The default strategies of the conventional truck and of the hybrid share one kernel
   (:mod:`isasim.strategies.default`), and so one lock.
+* :func:`compile_in_background` compiles a list of functions in a child process while this one
+  goes on: a run that compiles the default strategies' loop on an empty cache has it compile
+  the hybrid's parts of the loop (:func:`isasim.simulation.kernel.hybrid_calls`) meanwhile, and
+  the loop reads from numba's disk cache each part the child has finished (2 cores).
 """
 from __future__ import annotations
 
@@ -16,6 +20,7 @@ import contextlib
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import tempfile
 import threading
@@ -120,6 +125,40 @@ def start_method() -> str:
     return "spawn"
 
 
+@contextlib.contextmanager
+def compile_in_background(calls, cores=None, fork_only=False):
+    """Compile ``calls`` (``[(compiled function, argument types)]``, in turn) into numba's disk cache
+    in a child process while the block runs; the child is ended when the block ends (or at a
+    Ctrl-C), finished or not.  With a warm cache the child only reads the cache.
+
+    Nothing is started (the block runs alone) with no calls, on a single core (``cores``:
+    default: the cores this process may use, :func:`usable_cores`), where a child could only
+    slow this process down, in a process that multiprocessing started (a process pool's or a
+    Dask cluster's worker, whose siblings already use the other cores), or, with ``fork_only``
+    (a library call: a spawned child would run a script without a ``__main__`` guard again),
+    where the child could not be forked (:func:`start_method`)."""
+    calls = list(calls)
+    cores = usable_cores() if cores is None else cores
+    if cores < 2 or not calls or multiprocessing.parent_process() is not None \
+            or (fork_only and start_method() != "fork"):
+        yield None
+        return
+    child = multiprocessing.get_context(start_method()).Process(target=_compile_child, args=(calls, os.getpid()),
+                                                                name="isasim-compile", daemon=True)
+    child.start()
+
+    def end():
+        if child.is_alive():
+            child.kill()
+
+    try:
+        with interrupts.on_interrupt(end):
+            yield child
+    finally:
+        end()
+        child.join()
+
+
 #: cgroup v2's CPU bandwidth limit of this process's group (``docker --cpus``, Kubernetes' CPU limit).
 CPU_MAX = "/sys/fs/cgroup/cpu.max"
 
@@ -147,4 +186,32 @@ def cpu_quota(path=CPU_MAX) -> float | None:
         return None
 
 
-__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "usable_cores"]
+def _compile_child(calls, parent):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)      # the parent handles Ctrl-C and ends this process
+    with contextlib.suppress(ValueError, OSError):
+        signal.set_wakeup_fd(-1)                      # (a forked child: not the parent's Ctrl-C pipe)
+    _end_with(parent)
+    for fn, sig in calls:
+        try:
+            getattr(fn, "inner", fn).compile(tuple(sig))
+        except Exception:                             # noqa: BLE001 - the loop's own compilation reports it
+            pass
+
+
+def _end_with(parent):
+    """Linux: have the kernel end this process when its parent ends (``PR_SET_PDEATHSIG``).  A
+    parent ended by SIGTERM or SIGKILL (``kill``, ``timeout``, a batch system, the OOM killer)
+    runs no clean-up: the child went on compiling alone, holding the parent's stdout and stderr
+    open, so a caller reading them (``subprocess.run(..., capture_output=True)``) waited for it."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)    # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:                        # the parent ended before the call
+        os._exit(0)
+
+
+__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "compile_in_background", "usable_cores"]

@@ -35,7 +35,7 @@ def decide_default(sp, comp, x, state):
 _SLOTS = {decide_none: (NONE, NoParams), decide_paper: (PAPER, PaperParams)}
 
 
-def _typed(cls, values=None) -> NamedTuple:
+def typed(cls, values=None) -> NamedTuple:
     """A ``cls`` whose items have the types its fields are annotated with (``values``, or zeros):
     the loop is compiled for the types, so a field given as ``1`` rather than ``1.0`` would
     otherwise compile a second loop."""
@@ -56,5 +56,5 @@ def shared(decide, sp):
     if decide not in _SLOTS:
         return decide, sp
     which, cls = _SLOTS[decide]
-    params = {w: _typed(c, sp if w == which else None) for w, c in _SLOTS.values()}
+    params = {w: typed(c, sp if w == which else None) for w, c in _SLOTS.values()}
     return decide_default, (which, params[NONE], params[PAPER])

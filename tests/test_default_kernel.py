@@ -85,7 +85,7 @@ def test_the_shared_loop_gives_the_own_loops_numbers_bit_for_bit(veh):
         np.testing.assert_array_equal(a, b)
 
 
-HYBRID_CALLS = """
+LOOP_CALLS = """
 import isasim
 from isasim.simulation import kernel, simulate
 from isasim.simulation.plant import plant_of
@@ -96,27 +96,33 @@ from isasim.strategies.paper import decide_paper
 veh = isasim.load_vehicle("{vehicle}")
 strategy = isasim.strategies.PaperStrategy() if veh.is_hybrid else isasim.strategies.NoStrategy()
 sp, state = bind(strategy, veh, 0.02)
-calls = kernel.hybrid_calls(plant_of(veh), decide_paper, shared(strategy.decide, sp)[1][2], state)
+from isasim.components.driver import DRIVER, driver_pedals
+calls = kernel.loop_calls(plant_of(veh), driver_pedals, DRIVER, decide_paper, shared(strategy.decide, sp)[1][2], state,
+                          WARM_CYCLE.time_s)
 for fn, sig in calls:
     fn.inner.compile(tuple(sig))
+listed = {}
+for fn, sig in calls:
+    listed.setdefault(fn, set()).add(str(tuple(sig)))
 simulate._compiling_alongside = lambda *args: __import__("contextlib").nullcontext()    # (no helper here)
 isasim.simulate(veh, WARM_CYCLE)           # compiles the loop: a call of other types would compile anew
-print([(fn.__name__, [str(s) for s in fn.inner.signatures]) for fn, sig in calls if len(fn.inner.signatures) != 1])
+print([(fn.__name__, sorted(map(str, fn.inner.signatures))) for fn in listed
+       if set(map(str, fn.inner.signatures)) != listed[fn]])
 """
 
 
 @pytest.mark.parametrize("vehicle", ["hmmwv"])
-def test_hybrid_calls_are_what_the_loop_compiles(tmp_path, vehicle):
-    """What `isasim reproduce` has a second process compile (simulate.hybrid_calls) is what the
+def test_loop_calls_are_what_the_loop_compiles(tmp_path, vehicle):
+    """What a run on an empty cache has a second process compile (kernel.loop_calls) is what the
     loop calls, with the same types: compiled first in a process with an empty cache, none is
-    compiled again by the loop.  (A call of other types would leave the second process's work
-    unused, a slower cold start but the same numbers.)  On the conventional truck, whose shared
-    loop compiles them too and whose run on an empty cache starts the helper: the same types
+    compiled again by the loop.  (A call of other types would leave the helper's work unused: a
+    slower cold start, the same numbers.)  The conventional truck's run, the usual first one,
+    starts the helper; its shared loop compiles the hybrid's functions too, with the same types
     (its plant's ISA and battery records are placeholders of the hybrid's types)."""
     import os
     import subprocess
     import sys
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-c", HYBRID_CALLS.format(vehicle=vehicle)], capture_output=True,
+    out = subprocess.run([sys.executable, "-c", LOOP_CALLS.replace("{vehicle}", vehicle)], capture_output=True,
                          text=True, env=env, check=True)
     assert out.stdout.strip() == "[]"

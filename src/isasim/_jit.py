@@ -43,6 +43,10 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
   and are retyped at every site), for the 52 leaf functions only (no gain),
   ``register_jitable`` instead of dispatchers (25 s), and not caching the components on
   disk (0.3 s).
+* Beyond this module (2026-12-20, fourth part): the two default strategies share one loop
+  (:mod:`isasim.strategies.default`), and a run that compiles it on an empty cache has a second
+  process compile the loop's callees from the last while this one goes from the first
+  (:func:`isasim.simulation.kernel.loop_calls`).  Both powertrains: 10.9 -> 5.6-5.9 s.
 """
 import functools
 import os

@@ -390,36 +390,78 @@ def on_disk(loop) -> bool:
         return True
 
 
-def hybrid_calls(plant, decide, sp, sstate):
-    """``[(function, argument types)]``: what the loop compiles for a hybrid besides what the
-    conventional truck needs, the strategy's ``decide`` and the battery's and the ISA's functions,
-    each with the types the loop passes it, in the order the loop first calls them.
+def loop_calls(plant, pedal_fn, pp, decide, sp, sstate, cyc_t):
+    """``[(function, argument types)]``: every compiled function the loop calls, with the types
+    the loop passes it, in the order the loop first calls them (its set-up, then one step).
 
-    A second process can compile these (and write them to numba's disk cache) while this one
-    compiles the loop, which then reads each one it reaches after the other process is done with
-    it (a run on an empty cache, :func:`isasim.simulation.simulate._compiling_alongside`).
-    ``decide`` is the one the loop calls: for the shared loop of the default strategies
-    (:mod:`isasim.strategies.default`, whose ``decide_default`` is inlined) ``decide_paper``
-    with its own parameters.  tests/test_default_kernel.py checks that the loop compiles each
-    with exactly these types.
+    A second process can compile these, and write them to numba's disk cache, while this one
+    compiles the loop; the loop then reads each one the helper has finished.  The helper goes
+    through the list from its end while this process, compiling the loop, goes from its start:
+    they meet about half-way (:func:`isasim.simulation.simulate._compiling_alongside`, a run on an
+    empty cache).  ``pedal_fn`` and ``pp`` are the pedal source and its parameters, ``decide``
+    the strategy function the loop calls, with its parameters ``sp`` and state ``sstate``: for
+    the shared loop of the default strategies (:mod:`isasim.strategies.default`, whose
+    ``decide_default`` is inlined) ``decide_paper`` with its own parameters; ``cyc_t`` one of
+    the schedule's arrays (read-only or not).  tests/test_default_kernel.py checks that the
+    loop compiles each with exactly these types (``advance`` twice: after the loop its index
+    may still be the literal 0 it started from).
     """
     import numba
-    from numba.core.types import boolean, float64
+    from numba.core.types import boolean, float64, int64, literal
     from ..strategies.default import typed
     ty = numba.typeof
-    pe, pi, pbat = ty(plant.engine), ty(plant.isa), ty(plant.battery)
-    f8 = float64
+    pe, pi, pbat, pb, ptx = ty(plant.engine), ty(plant.isa), ty(plant.battery), ty(plant.body), ty(plant.gearbox)
+    f8, b1, i8 = float64, boolean, int64
+    cyc = ty(cyc_t)
     x = ty(typed(DecisionInputs))
-    return [(bat.decision_limits, (pbat, f8, f8, f8, boolean)),
-            (isa_m.crank_torque_limits, (pi, f8, f8, f8, f8, f8, boolean)),
+    return [(equivalent_masses, (pb, ty(plant.driveline), ty(plant.converter), f8)),
+            (static_compression, (pb, f8)),
+            (advance, (cyc, i8, f8)),
+            (advance, (cyc, literal(0), f8)),
+            (sample, (cyc, cyc, i8, f8)),
+            (heave_accel, (pb, f8, f8, f8)),
+            (rolling_force, (pb, f8, f8)),
+            (grade_force, (pb, f8)),
+            (pedal_fn, (ty(pp), ty(plant.driver), pb) + (f8,) * 8),
+            (shift_decision, (ptx, i8, f8, f8, f8)),
+            (shift_impact, (f8,) * 5),
+            (lockup_command, (ptx, i8, f8, b1, b1, f8)),
+            (eng.full_load_fuel, (pe, f8)),
+            (eng.brake_torque, (pe, f8, f8)),
+            (eng.boost_limited_fuel, (pe, f8, f8)),
+            (crank_brake_torque, (f8,) * 4),
+            (bat.decision_limits, (pbat, f8, f8, f8, b1)),
+            (isa_m.crank_torque_limits, (pi, f8, f8, f8, f8, f8, b1)),
             (decide, (ty(sp), ty(Components(plant.engine, plant.isa, plant.battery)), x, ty(sstate))),
+            (eng.next_state, (i8, b1, b1, f8, f8)),
+            (isa_m.isa_speed, (pi, f8)),
+            (isa_m.max_torque, (pi, f8)),
             (isa_m.torque_step, (f8,) * 7),
             (bat.envelope_W, (pbat, f8, f8, f8, f8)),
             (isa_m.may_exceed, (f8,) * 4),
             (isa_m.torque_in_envelope, (pi, f8, f8, f8, f8)),
+            (eng.is_fuelled, (i8, f8, f8)),
             (eng.fuel_for_torque_jit, (pe, f8, f8)),
+            (eng.fuel_command, (pe, f8, f8, f8, f8)),
+            (eng.fuel_flow, (pe, f8, f8)),
+            (accessory_torque, (ty(plant.accessories), f8)),
+            (isa_m.spin_torque, (pi, f8)),
+            (blended_friction_force, (f8,) * 5),
+            (aero_force, (pb, f8)),
+            (spin_loss_torque, (ty(plant.driveline), f8)),
+            (rigid_acceleration, (f8,) * 8),
+            (slipping_torques, (ty(plant.converter), f8, f8, b1, f8)),
+            (regen_turbine_torque, (f8,) * 5),
+            (directed, (f8, f8)),
+            (standstill_clamp, (f8,) * 6),
+            (eng.crank_speed, (f8, i8, b1)),
             (isa_m.electrical_power_W, (pi, f8, f8)),
             (bat.electrical_step, (pbat, f8, f8, f8, f8, f8)),
+            (slip_closes, (f8,) * 4),
+            (engagement_impact, (f8,) * 4),
+            (heave_step, (pb, f8, f8, f8, f8, f8)),
+            (eng.boost_step, (f8,) * 5),
+            (eng.idle_governor_step, (b1, f8, f8, f8, f8, f8)),
             (bat.terminal_voltage, (pbat, f8, f8, f8))]
 
 

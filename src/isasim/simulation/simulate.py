@@ -221,17 +221,17 @@ def _strategy_for(veh, strategy, dt_s):
     return (strategy, *bind(strategy, veh, dt_s))
 
 
-def _compiling_alongside(loop, decide, plant, sp_loop, sstate):
-    """A block in which a second process compiles the hybrid's parts of the default strategies'
-    loop (:func:`kernel.hybrid_calls`), if this process is about to compile that loop on an empty
-    cache (no index of it on disk) and may start one (:func:`warm.compile_in_background`, forked
-    only): the loop then reads each part the helper has finished from numba's cache.  The
-    shared loop compiles these parts for the conventional truck too.  Else a block alone."""
+def _compiling_alongside(loop, decide, plant, pedal_fn, pp, sp_loop, sstate, cyc_t):
+    """A block in which a second process compiles the functions the default strategies' loop
+    calls (:func:`kernel.loop_calls`, from the last), if this process is about to compile that
+    loop on an empty cache (no index of it on disk) and may start one
+    (:func:`warm.compile_in_background`, forked only): the loop, compiled here from the first
+    call on, reads each one the helper has finished from numba's cache.  Else a block alone."""
     if decide is not decide_default or NO_JIT or loop.signatures or kernel.on_disk(loop):
         return contextlib.nullcontext()
     from .warm import compile_in_background
-    return compile_in_background(kernel.hybrid_calls(plant, decide_paper, sp_loop[PAPER + 1], sstate),
-                                 fork_only=True)
+    calls = kernel.loop_calls(plant, pedal_fn, pp, decide_paper, sp_loop[PAPER + 1], sstate, cyc_t)
+    return compile_in_background(calls[::-1], fork_only=True)
 
 
 def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_soc, v0, gear0) -> Result:
@@ -257,7 +257,7 @@ def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_so
     args = (plant, sp_loop, sstate, pedals, np.ascontiguousarray(cyc.time_s), np.ascontiguousarray(cyc.speed_m_s),
             np.ascontiguousarray(cyc.grade_rad), cfg)
     try:
-        with _compiling_alongside(loop, decide, plant, sp_loop, sstate):
+        with _compiling_alongside(loop, decide, plant, pedal_fn, pedals, sp_loop, sstate, args[4]):
             load_s, loaded = load_kernel(loop, args)
         start = time.perf_counter()
         out, totals, state, sstate = loop(*args)

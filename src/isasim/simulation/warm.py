@@ -11,7 +11,7 @@ is compiled (an empty numba cache, about 5-10 s) or read from numba's disk cache
   (:mod:`isasim.strategies.default`), and so one lock.
 * :func:`compile_in_background` compiles a list of functions in a child process while this one
   goes on: a run that compiles the default strategies' loop on an empty cache has it compile
-  the hybrid's parts of the loop (:func:`isasim.simulation.kernel.hybrid_calls`) meanwhile, and
+  the functions the loop calls (:func:`isasim.simulation.kernel.loop_calls`) meanwhile, and
   the loop reads from numba's disk cache each part the child has finished (2 cores).
 """
 from __future__ import annotations

@@ -24,11 +24,12 @@ import tracemalloc
 CHILD = """
 import isasim
 cyc = isasim.load_cycle('paper-combined')
-load = 0.0
+load, how = 0.0, []
 for name in ('hmmwv', 'hmmwv-isa'):
     meta = isasim.simulate(isasim.load_vehicle(name), cyc).meta
     load += meta['load_time_s']
-print(load, meta['kernel'])
+    how.append(meta['kernel'])
+print(load, ' then '.join(how))
 """
 
 IMPORT = "import time; t = time.perf_counter(); {stmt}; print(time.perf_counter() - t)"

@@ -263,3 +263,67 @@ def test_the_background_child_ends_with_a_killed_parent():
     if alive:
         os.kill(pid, signal.SIGKILL)
     assert not alive
+
+
+class _SlowCacheFile:
+    """Stands for numba's cache file (``IndexDataCacheFile``): ``save`` writes the index, naming
+    the data file, and then the data file; here a second passes between the two."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def _load_index(self):
+        return {}
+
+    def _data_name(self, number):
+        return f"f.{number}.nbc"
+
+    def _save_index(self, overloads):
+        (self.path / "index").write_text(repr(overloads))
+        __import__("time").sleep(1.0)
+
+    def _save_data(self, name, data):
+        (self.path / name).write_text(data)
+
+
+class _Saving:
+    """A compiled function whose compilation ends in numba's cache write (of ``_SlowCacheFile``)."""
+
+    def __init__(self, path):
+        self.file = _SlowCacheFile(path)
+
+    def compile(self, sig):
+        from numba.core.caching import IndexDataCacheFile
+        IndexDataCacheFile.save(self.file, sig, "machine code")
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's cache")
+def test_the_block_ends_the_child_between_two_cache_writes(tmp_path):
+    """The block ends (the loop compiled) while the child writes a cache entry: the child ends
+    after the write, not between the index and the data file.  Ended there, the index names a
+    data file not yet written, or one left by the function's previous source (numba numbers a
+    new source's files from 1 again), whose stale machine code the next process would load."""
+    import time
+    with warm.compile_in_background([(_Saving(tmp_path), ("a",)), (_Recorder(tmp_path / "x"), ("b",))],
+                                    cores=2) as child:
+        deadline = time.monotonic() + 60.0
+        while not (tmp_path / "index").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert (tmp_path / "index").exists()
+    assert not child.is_alive()
+    assert (tmp_path / "f.1.nbc").read_text() == "machine code"     # the entry whole
+    assert not (tmp_path / "x").exists()                            # and nothing after it
+
+
+def test_the_block_ends_a_compiling_child_at_once():
+    """Outside a cache write the child ends as soon as the block does (here: inside a 60 s call)."""
+    import time
+
+    class Slow:
+        def compile(self, sig):
+            time.sleep(60)
+
+    with warm.compile_in_background([(Slow(), ())], cores=2) as child:
+        time.sleep(0.5)
+        start = time.monotonic()
+    assert time.monotonic() - start < 5.0 and not child.is_alive()

@@ -126,3 +126,14 @@ def test_loop_calls_are_what_the_loop_compiles(tmp_path, vehicle):
     out = subprocess.run([sys.executable, "-c", LOOP_CALLS.replace("{vehicle}", vehicle)], capture_output=True,
                          text=True, env=env, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_params_of_another_record_keep_the_strategys_own_loop():
+    """A strategy that binds ``decide_paper`` with a record of its own (here PaperParams' fields in
+    another order) keeps its own loop, where numba reads the fields by name: copied into a
+    PaperParams by position, its values would land in the wrong fields."""
+    from typing import NamedTuple
+    Reordered = NamedTuple("Reordered", [(f, float) for f in reversed(PaperParams._fields)])
+    sp = Reordered(*[float(i) for i in range(len(PaperParams._fields))])
+    decide, sp_loop = shared(decide_paper, sp)
+    assert decide is decide_paper and sp_loop is sp

@@ -52,8 +52,10 @@ def loop_decide(decide):
 
 def shared(decide, sp):
     """``(decide, sp)`` for the loop: :func:`decide_default` and its parameters if ``decide`` is one
-    of the default strategies', else ``decide`` and ``sp`` unchanged."""
-    if decide not in _SLOTS:
+    of the default strategies' and ``sp`` its parameters' record (the same fields in the same
+    order: they are copied by position), else ``decide`` and ``sp`` unchanged (a loop of its own,
+    where numba reads a record's fields by name)."""
+    if decide not in _SLOTS or getattr(type(sp), "_fields", None) != _SLOTS[decide][1]._fields:
         return decide, sp
     which, cls = _SLOTS[decide]
     params = {w: typed(c, sp if w == which else None) for w, c in _SLOTS.values()}

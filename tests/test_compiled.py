@@ -327,3 +327,22 @@ def test_the_block_ends_a_compiling_child_at_once():
         time.sleep(0.5)
         start = time.monotonic()
     assert time.monotonic() - start < 5.0 and not child.is_alive()
+
+
+def test_no_helper_forks_beside_other_threads_even_from_stdin(tmp_path, monkeypatch):
+    """A library call (``fork_only``) starts no child while another Python thread runs, also in a
+    script read from stdin (``python -``, where :func:`warm.start_method` forks anyway since a
+    spawned child could not read the script again): a fork beside other threads can deadlock
+    the child on a lock one of them held."""
+    import sys
+    import threading
+    monkeypatch.setattr(sys.modules["__main__"], "__file__", "<stdin>", raising=False)
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2, fork_only=True) as child:
+            assert child is None
+    finally:
+        stop.set()
+        other.join()

@@ -119,10 +119,14 @@ def start_method() -> str:
     main = getattr(sys.modules.get("__main__"), "__file__", None)
     if forks and main is not None and not os.path.isfile(main):
         return "fork"
-    others = [t for t in threading.enumerate() if t is not threading.main_thread() and t.name != interrupts.WATCHER]
-    if forks and sys.platform.startswith("linux") and not others:
+    if forks and sys.platform.startswith("linux") and not _other_threads():
         return "fork"
     return "spawn"
+
+
+def _other_threads() -> list:
+    """The Python threads of this process but the main one and the Ctrl-C watcher."""
+    return [t for t in threading.enumerate() if t is not threading.main_thread() and t.name != interrupts.WATCHER]
 
 
 @contextlib.contextmanager
@@ -137,11 +141,12 @@ def compile_in_background(calls, cores=None, fork_only=False):
     slow this process down, in a process that multiprocessing started (a process pool's or a
     Dask cluster's worker, whose siblings already use the other cores), or, with ``fork_only``
     (a library call: a spawned child would run a script without a ``__main__`` guard again),
-    where the child could not be forked (:func:`start_method`)."""
+    where the child could not be forked safely (:func:`start_method`; nor beside other threads
+    in a script read from stdin, which :func:`start_method` forks anyway)."""
     calls = list(calls)
     cores = usable_cores() if cores is None else cores
     if cores < 2 or not calls or multiprocessing.parent_process() is not None \
-            or (fork_only and start_method() != "fork"):
+            or (fork_only and (start_method() != "fork" or _other_threads())):
         yield None
         return
     child = multiprocessing.get_context(start_method()).Process(target=_compile_child, args=(calls, os.getpid()),

@@ -346,3 +346,16 @@ def test_no_helper_forks_beside_other_threads_even_from_stdin(tmp_path, monkeypa
     finally:
         stop.set()
         other.join()
+
+
+def test_a_helper_that_cannot_be_started_leaves_the_block_alone(tmp_path, monkeypatch):
+    """fork() may fail (EAGAIN at a process limit, ENOMEM under strict overcommit): the helper only
+    saves time, so the block then runs alone instead of the run failing."""
+    import multiprocessing.process
+
+    def refuse(self):
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", refuse)
+    with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2) as child:
+        assert child is None

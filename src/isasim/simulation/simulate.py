@@ -230,7 +230,10 @@ def _compiling_alongside(loop, decide, plant, pedal_fn, pp, sp_loop, sstate, cyc
     if decide is not decide_default or NO_JIT or loop.signatures or kernel.on_disk(loop):
         return contextlib.nullcontext()
     from .warm import compile_in_background
-    calls = kernel.loop_calls(plant, pedal_fn, pp, decide_paper, sp_loop[PAPER + 1], sstate, cyc_t)
+    try:
+        calls = kernel.loop_calls(plant, pedal_fn, pp, decide_paper, sp_loop[PAPER + 1], sstate, cyc_t)
+    except Exception:                      # noqa: BLE001 - only time is at stake: the loop compiles alone
+        return contextlib.nullcontext()
     return compile_in_background(calls[::-1], fork_only=True)
 
 

@@ -142,7 +142,8 @@ def compile_in_background(calls, cores=None, fork_only=False):
     Dask cluster's worker, whose siblings already use the other cores), or, with ``fork_only``
     (a library call: a spawned child would run a script without a ``__main__`` guard again),
     where the child could not be forked safely (:func:`start_method`; nor beside other threads
-    in a script read from stdin, which :func:`start_method` forks anyway)."""
+    in a script read from stdin, which :func:`start_method` forks anyway); nor where the system
+    refuses the child (``OSError``: a process limit, memory under strict overcommit)."""
     calls = list(calls)
     cores = usable_cores() if cores is None else cores
     if cores < 2 or not calls or multiprocessing.parent_process() is not None \
@@ -151,7 +152,11 @@ def compile_in_background(calls, cores=None, fork_only=False):
         return
     child = multiprocessing.get_context(start_method()).Process(target=_compile_child, args=(calls, os.getpid()),
                                                                 name="isasim-compile", daemon=True)
-    child.start()
+    try:
+        child.start()
+    except OSError:                        # fork refused (a process limit, strict overcommit): alone
+        yield None
+        return
 
     def end():
         if child.is_alive():

@@ -76,7 +76,8 @@ def rss(pid):
 def poll():                          # the drawing processes' own peak (Linux; /proc)
     while not done:
         try:
-            kids = open(f"/proc/{os.getpid()}/task/{os.getpid()}/children").read().split()
+            with open(f"/proc/{os.getpid()}/task/{os.getpid()}/children") as fh:
+                kids = fh.read().split()
         except OSError:
             kids = []
         for pid in kids:

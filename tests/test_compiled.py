@@ -359,3 +359,13 @@ def test_a_helper_that_cannot_be_started_leaves_the_block_alone(tmp_path, monkey
     monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", refuse)
     with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2) as child:
         assert child is None
+
+
+def test_no_helper_forks_off_linux_even_from_stdin(tmp_path, monkeypatch):
+    """macOS' system libraries are not fork-safe: a library call (``fork_only``) starts no child
+    there, also in a script read from stdin (where :func:`warm.start_method` forks anyway)."""
+    import sys
+    monkeypatch.setattr(sys.modules["__main__"], "__file__", "<stdin>", raising=False)
+    monkeypatch.setattr(sys, "platform", "darwin")
+    with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2, fork_only=True) as child:
+        assert child is None

@@ -124,6 +124,13 @@ def start_method() -> str:
     return "spawn"
 
 
+def _forks_safely() -> bool:
+    """Whether a child forked now is safe: on Linux, with no other Python thread running (unlike
+    :func:`start_method`, which forks a script read from stdin anyway, a spawned child being unable
+    to read it again)."""
+    return sys.platform.startswith("linux") and start_method() == "fork" and not _other_threads()
+
+
 def _other_threads() -> list:
     """The Python threads of this process but the main one and the Ctrl-C watcher."""
     return [t for t in threading.enumerate() if t is not threading.main_thread() and t.name != interrupts.WATCHER]
@@ -141,13 +148,13 @@ def compile_in_background(calls, cores=None, fork_only=False):
     slow this process down, in a process that multiprocessing started (a process pool's or a
     Dask cluster's worker, whose siblings already use the other cores), or, with ``fork_only``
     (a library call: a spawned child would run a script without a ``__main__`` guard again),
-    where the child could not be forked safely (:func:`start_method`; nor beside other threads
-    in a script read from stdin, which :func:`start_method` forks anyway); nor where the system
+    where the child could not be forked safely (:func:`_forks_safely`: Linux, no other thread;
+    :func:`start_method` forks a script read from stdin anyway); nor where the system
     refuses the child (``OSError``: a process limit, memory under strict overcommit)."""
     calls = list(calls)
     cores = usable_cores() if cores is None else cores
     if cores < 2 or not calls or multiprocessing.parent_process() is not None \
-            or (fork_only and (start_method() != "fork" or _other_threads())):
+            or (fork_only and not _forks_safely()):
         yield None
         return
     child = multiprocessing.get_context(start_method()).Process(target=_compile_child, args=(calls, os.getpid()),

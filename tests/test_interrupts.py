@@ -254,3 +254,45 @@ def test_a_swap_cut_short_gets_its_previous_output_back(tmp_path):
     check_output_dir(tmp_path / "other")
     assert sorted(os.listdir(tmp_path)) == ["job"]
     assert json.loads((tmp_path / "job" / "summary.json").read_text()) == {"previous": True}
+
+
+CTRL_C_IN_A_CACHE_WRITE = """
+import os, signal, sys, time
+from pathlib import Path
+from isasim import _jit, interrupts
+from numba.core.caching import IndexDataCacheFile
+out = Path(sys.argv[1])
+
+class Slow:                         # numba's cache file, with a Ctrl-C between its index and data
+    def _load_index(self):
+        return {}
+    def _data_name(self, number):
+        return f"f.{number}.nbc"
+    def _save_index(self, overloads):
+        (out / "index").write_text(repr(overloads))
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)
+    def _save_data(self, name, data):
+        (out / name).write_text(data)
+
+interrupts.install()
+IndexDataCacheFile.save(Slow(), "key", "machine code")
+time.sleep(5)
+"""
+
+
+from isasim._jit import NO_JIT as _NO_JIT  # noqa: E402
+
+
+@pytest.mark.skipif(_NO_JIT, reason="numba's cache")
+def test_ctrl_c_inside_a_numba_cache_write_ends_after_it(tmp_path):
+    """numba writes a cache entry as the index, then the data file: a Ctrl-C between the two
+    (the command line's exit, a KeyboardInterrupt) left an index naming a data file not yet
+    written, or a stale one of the function's previous source, which the next run loads.  The
+    command line's exit waits for the write's end."""
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-c", CTRL_C_IN_A_CACHE_WRITE, str(tmp_path)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 130 and "isasim: interrupted" in proc.stderr
+    assert (tmp_path / "f.1.nbc").read_text() == "machine code"

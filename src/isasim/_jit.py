@@ -70,6 +70,31 @@ else:
     from numba.core import types as nb_types
     from numba.extending import typeof_impl
 
+    def _whole_cache_writes():
+        """Make numba's write of a cache entry a critical section of the command line's Ctrl-C
+        (:func:`isasim.interrupts.critical`: the exit waits for its end; nothing without the
+        handler).  numba writes the index (signature -> data file) and then the data file: a
+        process ended between the two leaves an index naming a data file not yet written, or a
+        stale one of the function's previous source (numba numbers a new source's files from 1
+        again), whose old machine code the next process loads."""
+        from numba.core.caching import IndexDataCacheFile
+        from . import interrupts
+        save = IndexDataCacheFile.save
+        if getattr(save, "isasim_whole", False):
+            return
+
+        def whole(self, key, data):
+            with interrupts.critical():
+                return save(self, key, data)
+
+        whole.isasim_whole = True
+        IndexDataCacheFile.save = whole
+
+    try:
+        _whole_cache_writes()
+    except (ImportError, AttributeError):      # numba's internals changed: its own writes
+        pass
+
     def jit(func=None, *, entry=False, **kwargs):
         """numba.njit with the project's defaults (cached, no fastmath, no C wrapper).
 

@@ -46,7 +46,8 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
 * Beyond this module (2026-12-20, fourth part): the two default strategies share one loop
   (:mod:`isasim.strategies.default`), and a run that compiles it on an empty cache has a second
   process compile the loop's callees from the last while this one goes from the first
-  (:func:`isasim.simulation.kernel.loop_calls`).  Both powertrains: 10.9 -> 5.6-5.9 s.
+  (:func:`isasim.simulation.kernel.loop_calls`).  Both powertrains, alternating with the
+  previous main: 12.8-14.2 -> 6.8-7.1 s (5.6-5.9 s in a faster minute; docs/MODEL.md section 10).
 """
 import functools
 import os

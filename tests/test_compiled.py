@@ -51,23 +51,6 @@ def test_load_compiles_the_python_copy_once():
     assert _jit.load(_square, (2.0,)) == (0.0, "in memory")
 
 
-def test_warm_in_background_needs_two_cores():
-    case = warm.WarmCase(isasim.load_vehicle("hmmwv"))
-    with warm.in_background([case], cores=1) as child:
-        assert child is None
-    with warm.in_background([], cores=2) as child:
-        assert child is None
-
-
-def test_warm_in_background_runs_the_cases_in_a_child():
-    case = warm.WarmCase(isasim.load_vehicle("hmmwv"))
-    with warm.in_background([case], cores=2) as child:
-        child.join(120)
-        assert child.exitcode == 0                 # the kernel is now in numba's disk cache
-    warm.warm_up([case])                           # here: read from the cache (or in memory)
-    assert not child.is_alive()
-
-
 @jit(cache=False)
 def _cube(x):
     return x * _square(x)
@@ -132,59 +115,13 @@ def test_a_notebooks_function_reaches_a_worker_whose_main_lacks_it():
     assert out.stdout.decode().strip() == "6.0"
 
 
-PARENT = """
-import sys, time, isasim
-from isasim.simulation import warm
-case = warm.WarmCase(isasim.load_vehicle("hmmwv"), None, "end-with-parent-test")
-with warm.in_background([case], cores=2) as child:
-    print(child.pid, flush=True)
-    time.sleep(60)
-"""
-
-
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
-@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
-def test_the_background_child_ends_with_a_killed_parent(tmp_path, monkeypatch):
-    """A parent ended by SIGKILL (or SIGTERM) runs no clean-up: the kernel ends the child."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import tempfile
-    import time
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))              # the lock files go there
-    env = {**os.environ, "TMPDIR": str(tmp_path)}
-    with warm.kernel_lock("NoneType-False-end-with-parent-test"):      # the child waits on it
-        parent = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True, env=env)
-        pid = int(parent.stdout.readline())
-        parent.kill()
-        parent.wait()
-        deadline = time.monotonic() + 10.0
-        while _alive(pid) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        alive = _alive(pid)
-        if alive:
-            os.kill(pid, signal.SIGKILL)
-    assert not alive
-
-
-def test_one_usable_core_starts_no_background_child(monkeypatch):
-    """``taskset -c 0`` or a one-core cpuset: the machine has more cores than the process may use
-    (a child there doubled the shared components' compilation on the one core: 17.0 -> 20.1 s)."""
+def test_one_usable_core_by_affinity(monkeypatch):
+    """``taskset -c 0`` or a one-core cpuset: the machine has more cores than the process may use."""
     if not hasattr(__import__("os"), "sched_getaffinity"):
         pytest.skip("no CPU affinity on this platform")
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0})
     monkeypatch.setattr("os.cpu_count", lambda: 8)
     assert warm.usable_cores() == 1
-    with warm.in_background([warm.WarmCase(isasim.load_vehicle("hmmwv"))]) as child:
-        assert child is None
 
 
 OLD_STYLE = """
@@ -254,9 +191,181 @@ def test_cgroup_cpu_quota(tmp_path, text, cores):
     assert warm.cpu_quota(tmp_path / "missing") is None
 
 
-def test_a_cpu_quota_of_one_core_starts_no_background_child(monkeypatch):
+def test_a_cpu_quota_of_one_core(monkeypatch):
     monkeypatch.setattr(warm, "cpu_quota", lambda path=None: 1.0)
     monkeypatch.setattr("os.cpu_count", lambda: 8)
     assert warm.usable_cores() == 1
-    with warm.in_background([warm.WarmCase(isasim.load_vehicle("hmmwv"))]) as child:
+
+
+class _Recorder:
+    """Stands for a compiled function: its ``compile`` writes the signature into a file."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def compile(self, sig):
+        with open(self.path, "a") as fh:
+            fh.write(f"{sig}\n")
+
+
+def test_compile_in_background_needs_two_cores_and_calls(tmp_path):
+    with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=1) as child:
+        assert child is None
+    with warm.compile_in_background([], cores=2) as child:
+        assert child is None
+    assert not (tmp_path / "x").exists()
+
+
+def test_compile_in_background_compiles_each_call_in_a_child(tmp_path):
+    rec = _Recorder(tmp_path / "x")
+    with warm.compile_in_background([(rec, ("a",)), (object(), ()), (rec, ("b",))], cores=2) as child:
+        child.join(60)
+        assert child.exitcode == 0            # a call that fails (no compile) is left to the loop
+    assert (tmp_path / "x").read_text().split() == ["('a',)", "('b',)"]
+
+
+PARENT = """
+import time
+from isasim.simulation import warm
+class Slow:
+    def compile(self, sig):
+        time.sleep(60)
+with warm.compile_in_background([(Slow(), ())], cores=2) as child:
+    print(child.pid, flush=True)
+    time.sleep(60)
+"""
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_the_background_child_ends_with_a_killed_parent():
+    """A parent ended by SIGKILL (or SIGTERM) runs no clean-up: the kernel ends the child."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    parent = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True)
+    pid = int(parent.stdout.readline())
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 10.0
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    alive = _alive(pid)
+    if alive:
+        os.kill(pid, signal.SIGKILL)
+    assert not alive
+
+
+class _SlowCacheFile:
+    """Stands for numba's cache file (``IndexDataCacheFile``): ``save`` writes the index, naming
+    the data file, and then the data file; here a second passes between the two."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def _load_index(self):
+        return {}
+
+    def _data_name(self, number):
+        return f"f.{number}.nbc"
+
+    def _save_index(self, overloads):
+        (self.path / "index").write_text(repr(overloads))
+        __import__("time").sleep(1.0)
+
+    def _save_data(self, name, data):
+        (self.path / name).write_text(data)
+
+
+class _Saving:
+    """A compiled function whose compilation ends in numba's cache write (of ``_SlowCacheFile``)."""
+
+    def __init__(self, path):
+        self.file = _SlowCacheFile(path)
+
+    def compile(self, sig):
+        from numba.core.caching import IndexDataCacheFile
+        IndexDataCacheFile.save(self.file, sig, "machine code")
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's cache")
+def test_the_block_ends_the_child_between_two_cache_writes(tmp_path):
+    """The block ends (the loop compiled) while the child writes a cache entry: the child ends
+    after the write, not between the index and the data file.  Ended there, the index names a
+    data file not yet written, or one left by the function's previous source (numba numbers a
+    new source's files from 1 again), whose stale machine code the next process would load."""
+    import time
+    with warm.compile_in_background([(_Saving(tmp_path), ("a",)), (_Recorder(tmp_path / "x"), ("b",))],
+                                    cores=2) as child:
+        deadline = time.monotonic() + 60.0
+        while not (tmp_path / "index").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert (tmp_path / "index").exists()
+    assert not child.is_alive()
+    assert (tmp_path / "f.1.nbc").read_text() == "machine code"     # the entry whole
+    assert not (tmp_path / "x").exists()                            # and nothing after it
+
+
+def test_the_block_ends_a_compiling_child_at_once():
+    """Outside a cache write the child ends as soon as the block does (here: inside a 60 s call)."""
+    import time
+
+    class Slow:
+        def compile(self, sig):
+            time.sleep(60)
+
+    with warm.compile_in_background([(Slow(), ())], cores=2) as child:
+        time.sleep(0.5)
+        start = time.monotonic()
+    assert time.monotonic() - start < 5.0 and not child.is_alive()
+
+
+def test_no_helper_forks_beside_other_threads_even_from_stdin(tmp_path, monkeypatch):
+    """A library call (``fork_only``) starts no child while another Python thread runs, also in a
+    script read from stdin (``python -``, where :func:`warm.start_method` forks anyway since a
+    spawned child could not read the script again): a fork beside other threads can deadlock
+    the child on a lock one of them held."""
+    import sys
+    import threading
+    monkeypatch.setattr(sys.modules["__main__"], "__file__", "<stdin>", raising=False)
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2, fork_only=True) as child:
+            assert child is None
+    finally:
+        stop.set()
+        other.join()
+
+
+def test_a_helper_that_cannot_be_started_leaves_the_block_alone(tmp_path, monkeypatch):
+    """fork() may fail (EAGAIN at a process limit, ENOMEM under strict overcommit): the helper only
+    saves time, so the block then runs alone instead of the run failing."""
+    import multiprocessing.process
+
+    def refuse(self):
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", refuse)
+    with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2) as child:
+        assert child is None
+
+
+def test_no_helper_forks_off_linux_even_from_stdin(tmp_path, monkeypatch):
+    """macOS' system libraries are not fork-safe: a library call (``fork_only``) starts no child
+    there, also in a script read from stdin (where :func:`warm.start_method` forks anyway)."""
+    import sys
+    monkeypatch.setattr(sys.modules["__main__"], "__file__", "<stdin>", raising=False)
+    monkeypatch.setattr(sys, "platform", "darwin")
+    with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2, fork_only=True) as child:
         assert child is None

@@ -43,6 +43,11 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
   and are retyped at every site), for the 52 leaf functions only (no gain),
   ``register_jitable`` instead of dispatchers (25 s), and not caching the components on
   disk (0.3 s).
+* Beyond this module (2026-12-20, fourth part): the two default strategies share one loop
+  (:mod:`isasim.strategies.default`), and a run that compiles it on an empty cache has a second
+  process compile the loop's callees from the last while this one goes from the first
+  (:func:`isasim.simulation.kernel.loop_calls`).  Both powertrains, alternating with the
+  previous main: 12.8-14.2 -> 6.8-7.1 s (5.6-5.9 s in a faster minute; docs/MODEL.md section 10).
 """
 import functools
 import os
@@ -65,6 +70,31 @@ else:
     import numba
     from numba.core import types as nb_types
     from numba.extending import typeof_impl
+
+    def _whole_cache_writes():
+        """Make numba's write of a cache entry a critical section of the command line's Ctrl-C
+        (:func:`isasim.interrupts.critical`: the exit waits for its end; nothing without the
+        handler).  numba writes the index (signature -> data file) and then the data file: a
+        process ended between the two leaves an index naming a data file not yet written, or a
+        stale one of the function's previous source (numba numbers a new source's files from 1
+        again), whose old machine code the next process loads."""
+        from numba.core.caching import IndexDataCacheFile
+        from . import interrupts
+        save = IndexDataCacheFile.save
+        if getattr(save, "isasim_whole", False):
+            return
+
+        def whole(self, key, data):
+            with interrupts.critical():
+                return save(self, key, data)
+
+        whole.isasim_whole = True
+        IndexDataCacheFile.save = whole
+
+    try:
+        _whole_cache_writes()
+    except (ImportError, AttributeError):      # numba's internals changed: its own writes
+        pass
 
     def jit(func=None, *, entry=False, **kwargs):
         """numba.njit with the project's defaults (cached, no fastmath, no C wrapper).

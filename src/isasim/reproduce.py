@@ -61,7 +61,6 @@ from .simulation.ablation import base_strategy, correction_rate
 from .simulation.charge_balance import correct_at_rate, search_balanced
 from .simulation.result import Result
 from .simulation.simulate import simulate
-from .simulation.warm import WarmCase, in_background, warm_up
 from .strategies import PaperStrategy
 from .vehicle import load_vehicle
 
@@ -102,6 +101,8 @@ PROTOCOL = ("every hybrid case starts from the full hybrid's initial SOC ({soc:.
 DEFAULT_OUT_DIR = "isasim-out"
 SUMMARY_NAME = "summary.json"
 RUNS_DIR = "runs"
+#: The runs the figures draw: the others' time series are dropped from memory once written.
+FIGURE_RUNS = ("conventional", "isa")
 FIGURES_DIR = "figures"
 REPORT_NAME = "report.html"
 
@@ -133,28 +134,36 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, figures: bool = True, opt
     check_output_dir(out, output_names(figures, optimal), force)       # before any simulation
 
     t_start = time.perf_counter()
-    results = simulate_runs(log)
-    runs = {key: jsonable(result.summary()) for key, result in results.items()}
-    rate = results["isa"].meta.get("table3_rate")
-    report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
-              "wall_time_s": time.perf_counter() - t_start, "runs": runs,
-              "figures": {}, "report_html": None, "figures_wall_time_s": 0.0}
-    if optimal:
-        from .optimal.compare import reproduce_section
-        log(f"optimal: dynamic programming and its replay on {CYCLE} ... ")
-        start = time.perf_counter()
-        report["optimal"] = jsonable(reproduce_section(results, load_cycle(CYCLE)))
-        log(f"{time.perf_counter() - start:.1f} s\n")
     with staged_directory(out, force, output_names(figures, optimal)) as tmp:    # renamed to out when complete
-        for key, result in results.items():
+        runs, writing = {}, [0.0]
+
+        def keep(key, result):
+            """Write the run and book its summary as soon as it is done; a Table 3 run's series are then
+            dropped (only :data:`FIGURE_RUNS` are drawn): 4.4 MB each of the peak RSS (issue 12)."""
+            start = time.perf_counter()
             storage.write(result, tmp / RUNS_DIR / key)
+            runs[key] = jsonable(result.summary())
+            writing[0] += time.perf_counter() - start
+            return result if key in FIGURE_RUNS else replace(result, series={})
+
+        results = simulate_runs(log, on_result=keep)
+        rate = results["isa"].meta.get("table3_rate")
+        report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
+                  "wall_time_s": time.perf_counter() - t_start - writing[0], "runs": runs,
+                  "figures": {}, "report_html": None, "figures_wall_time_s": 0.0}
+        if optimal:
+            from .optimal.compare import reproduce_section
+            log(f"optimal: dynamic programming and its replay on {CYCLE} ... ")
+            start = time.perf_counter()
+            report["optimal"] = jsonable(reproduce_section(results, load_cycle(CYCLE)))
+            log(f"{time.perf_counter() - start:.1f} s\n")
         if figures:
             report.update(_draw(tmp, report, results, log, shown=out))
         write_files(tmp, {SUMMARY_NAME: report})
     return report
 
 
-def simulate_runs(log=None, hybrid_changes: dict | None = None) -> dict:
+def simulate_runs(log=None, hybrid_changes: dict | None = None, on_result=None) -> dict:
     """Run key -> :class:`~isasim.Result` of every entry of :data:`RUNS` over :data:`CYCLE`, by the
     Table 3 protocol (module docstring): the ``isa`` run's initial SOC searched, every hybrid run
     from it, each corrected at the one rate (``meta["table3_rate"]`` of the ``isa`` run holds it).
@@ -162,24 +171,23 @@ def simulate_runs(log=None, hybrid_changes: dict | None = None) -> dict:
     ``hybrid_changes`` (section -> key -> value) modifies every ``hmmwv-isa`` run's vehicle (for
     experiments, e.g. ``{"body": {"added_mass_kg": 0.0}}``).  Each Result's
     ``meta["reproduce_wall_time_s"]`` is its wall time, charge balancing included.
+    ``on_result(key, result)``, if given, gets each run as soon as it is done and returns what
+    to keep of it.
     """
     log = _stderr if log is None else log
     cycle = load_cycle(CYCLE)
     results = {}
     soc0 = rate = None
     t_start = time.perf_counter()
-    hybrid = [WarmCase(_vehicle("hmmwv-isa", hybrid_changes), PaperStrategy())]
-    with in_background(list(hybrid)):      # the hybrid's kernel compiles there while the truck runs here
-        for i, (key, spec, strategy) in enumerate(RUNS, start=1):
-            log(f"[{i}/{len(RUNS)}] {key}: {_vehicle_label(spec)} on {CYCLE} ... ")
-            start = time.perf_counter()
-            if strategy is not None and hybrid:
-                warm_up(hybrid)      # waits for the background compilation, then reads it from the cache
-                hybrid = []
-            results[key] = _run(key, spec, strategy, cycle, hybrid_changes, soc0, rate, start)
-            if key == "isa":
-                soc0, rate = results[key].initial_state["soc"], results[key].meta["table3_rate"]
-            log(f"{results[key].meta['reproduce_wall_time_s']:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
+    for i, (key, spec, strategy) in enumerate(RUNS, start=1):
+        log(f"[{i}/{len(RUNS)}] {key}: {_vehicle_label(spec)} on {CYCLE} ... ")
+        start = time.perf_counter()
+        results[key] = _run(key, spec, strategy, cycle, hybrid_changes, soc0, rate, start)
+        log(f"{results[key].meta['reproduce_wall_time_s']:.1f} s (elapsed {time.perf_counter() - t_start:.1f} s)\n")
+        if on_result is not None:
+            results[key] = on_result(key, results[key])
+        if key == "isa":
+            soc0, rate = results[key].initial_state["soc"], results[key].meta["table3_rate"]
     return results
 
 

@@ -1,4 +1,4 @@
-"""Getting compiled kernels ready before the runs that need them: in this process, or in another.
+"""Getting compiled kernels ready before the runs that need them.
 
 A kernel is the loop compiled for one strategy (and one model); its machine code depends on the
 argument types, not on their values, so a 2 s run at rest (:data:`WARM_CYCLE`) makes it ready: it
@@ -7,10 +7,12 @@ is compiled (an empty numba cache, about 5-10 s) or read from numba's disk cache
 * :func:`warm_up` makes each case's kernel ready in this process, one kernel at a time under a
   lock file of its own, so that processes warming the same kernels share the work: one compiles
   and writes it to the disk cache while another compiles the next, then each reads the rest.
-* :func:`in_background` starts a process that warms cases while this one goes on (`isasim
-  reproduce` compiles the hybrid's kernel there while it runs the conventional truck: on 2
-  cores the two compilations overlap).  Calling :func:`warm_up` for the same cases afterwards
-  waits for that process's lock and then reads the kernel from the cache.
+* The default strategies of the conventional truck and of the hybrid share one kernel
+  (:mod:`isasim.strategies.default`), and so one lock.
+* :func:`compile_in_background` compiles a list of functions in a child process while this one
+  goes on: a run that compiles the default strategies' loop on an empty cache has it compile
+  the functions the loop calls (:func:`isasim.simulation.kernel.loop_calls`) meanwhile, and
+  the loop reads from numba's disk cache each part the child has finished (2 cores).
 """
 from __future__ import annotations
 
@@ -56,11 +58,26 @@ def warm_up(cases) -> None:
     start = os.getpid() % len(cases)
     for case in cases[start:] + cases[:start]:
         kw = {} if case.model == "forward" else {"model": case.model}
-        with kernel_lock(f"{type(case.strategy).__name__}-{case.vehicle.is_hybrid}-{case.model}-{_sources()}"):
+        with kernel_lock(f"{_kernel_name(case)}-{case.model}-{_sources()}"):
             try:
                 simulate(case.vehicle, WARM_CYCLE, case.strategy, **kw)
             except Exception:              # noqa: BLE001 - the real run reports it
                 pass
+
+
+def _kernel_name(case) -> str:
+    """What names a case's kernel: the decide the forward loop is compiled with (one for both
+    default strategies), the powertrain for another model."""
+    from ..strategies.default import loop_decide
+    from .simulate import default_strategy
+    try:
+        if case.model != "forward":
+            return f"hybrid-{case.vehicle.is_hybrid}"
+        strategy = default_strategy(case.vehicle) if case.strategy is None else case.strategy
+        py = getattr(loop_decide(strategy.decide), "py_func", strategy.decide)
+        return f"{py.__module__}.{py.__qualname__}"
+    except Exception:                      # noqa: BLE001 - not a valid case: the real run reports it
+        return f"{type(case.strategy).__name__}-{getattr(case.vehicle, 'is_hybrid', None)}"
 
 
 def _sources() -> str:
@@ -102,29 +119,57 @@ def start_method() -> str:
     main = getattr(sys.modules.get("__main__"), "__file__", None)
     if forks and main is not None and not os.path.isfile(main):
         return "fork"
-    others = [t for t in threading.enumerate() if t is not threading.main_thread() and t.name != interrupts.WATCHER]
-    if forks and sys.platform.startswith("linux") and not others:
+    if forks and sys.platform.startswith("linux") and not _other_threads():
         return "fork"
     return "spawn"
 
 
+def _forks_safely() -> bool:
+    """Whether a child forked now is safe: on Linux, with no other Python thread running (unlike
+    :func:`start_method`, which forks a script read from stdin anyway, a spawned child being unable
+    to read it again)."""
+    return sys.platform.startswith("linux") and start_method() == "fork" and not _other_threads()
+
+
+def _other_threads() -> list:
+    """The Python threads of this process but the main one and the Ctrl-C watcher."""
+    return [t for t in threading.enumerate() if t is not threading.main_thread() and t.name != interrupts.WATCHER]
+
+
 @contextlib.contextmanager
-def in_background(cases, cores=None):
-    """Warm ``cases`` (:func:`warm_up`) in a child process while the block runs; the child is
-    ended when the block ends (or at a Ctrl-C).  Nothing is started on a single core (``cores``:
-    default: the cores this process may run on, :func:`usable_cores`), where it could only slow
-    this process down, or with no cases."""
-    cases = list(cases)
+def compile_in_background(calls, cores=None, fork_only=False):
+    """Compile ``calls`` (``[(compiled function, argument types)]``, in turn) into numba's disk cache
+    in a child process while the block runs; the child is ended when the block ends (or at a
+    Ctrl-C), finished or not, but never inside a write to the cache (:func:`_end_between_writes`).
+    With a warm cache the child only reads the cache.
+
+    Nothing is started (the block runs alone) with no calls, on a single core (``cores``:
+    default: the cores this process may use, :func:`usable_cores`), where a child could only
+    slow this process down, in a process that multiprocessing started (a process pool's or a
+    Dask cluster's worker, whose siblings already use the other cores), or, with ``fork_only``
+    (a library call: a spawned child would run a script without a ``__main__`` guard again),
+    where the child could not be forked safely (:func:`_forks_safely`: Linux, no other thread;
+    :func:`start_method` forks a script read from stdin anyway); nor where the system
+    refuses the child (``OSError``: a process limit, memory under strict overcommit)."""
+    calls = list(calls)
     cores = usable_cores() if cores is None else cores
-    if cores < 2 or not cases:
+    if cores < 2 or not calls or multiprocessing.parent_process() is not None \
+            or (fork_only and not _forks_safely()):
         yield None
         return
-    child = multiprocessing.get_context(start_method()).Process(target=_warm_child, args=(cases, os.getpid()),
-                                                                name="isasim-warm-up", daemon=True)
-    child.start()
+    child = multiprocessing.get_context(start_method()).Process(target=_compile_child, args=(calls, os.getpid()),
+                                                                name="isasim-compile", daemon=True)
+    try:
+        child.start()
+    except OSError:                        # fork refused (a process limit, strict overcommit): alone
+        yield None
+        return
 
     def end():
         if child.is_alive():
+            child.terminate()              # SIGTERM: it ends at once, or after a cache write it is inside
+            child.join(END_GRACE_S)
+        if child.is_alive():               # (a native call that outlasted the grace: no write under way)
             child.kill()
 
     try:
@@ -162,12 +207,59 @@ def cpu_quota(path=CPU_MAX) -> float | None:
         return None
 
 
-def _warm_child(cases, parent):
+#: How long the end of :func:`compile_in_background`'s block waits for the child to end (SIGTERM)
+#: before it kills it [s]: the child ends at its next Python byte code, or after the cache write
+#: it is inside (milliseconds).
+END_GRACE_S = 2.0
+
+
+def _compile_child(calls, parent):
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the parent handles Ctrl-C and ends this process
+    _end_between_writes()
     with contextlib.suppress(ValueError, OSError):
         signal.set_wakeup_fd(-1)                      # (a forked child: not the parent's Ctrl-C pipe)
     _end_with(parent)
-    warm_up(cases)
+    for fn, sig in calls:
+        try:
+            getattr(fn, "inner", fn).compile(tuple(sig))
+        except Exception:                             # noqa: BLE001 - the loop's own compilation reports it
+            pass
+
+
+def _end_between_writes():
+    """Have SIGTERM end this process at once, or, inside numba's write of a cache entry, after it.
+
+    numba writes an entry in two steps, each a temporary file renamed into place: the index
+    (signature -> data file name), then the data file.  A process killed between the two leaves
+    an index naming a data file that is not there (the next process compiles anew), or one left
+    by the function's previous source: numba numbers a new source's data files from 1 again, so
+    the next process would load the old machine code (seen with numba 0.68: a function edited
+    from ``x + 1`` to ``x + 2`` went on returning ``x + 1``).  SIGKILL (the parent's death,
+    :func:`_end_with`) cannot wait; the parent's end of the block sends SIGTERM."""
+    try:
+        from numba.core.caching import IndexDataCacheFile
+    except ImportError:
+        return
+    writing, ended = [0], [False]
+    save = IndexDataCacheFile.save
+
+    def whole(self, key, data):
+        writing[0] += 1
+        try:
+            return save(self, key, data)
+        finally:
+            writing[0] -= 1
+            if ended[0] and not writing[0]:
+                os._exit(0)
+
+    def on_sigterm(signum, frame):
+        if writing[0]:
+            ended[0] = True
+        else:
+            os._exit(0)
+
+    IndexDataCacheFile.save = whole                   # (this process only: a child of its own)
+    signal.signal(signal.SIGTERM, on_sigterm)
 
 
 def _end_with(parent):
@@ -186,4 +278,4 @@ def _end_with(parent):
         os._exit(0)
 
 
-__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "in_background", "usable_cores"]
+__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "compile_in_background", "usable_cores"]

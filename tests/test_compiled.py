@@ -369,3 +369,26 @@ def test_no_helper_forks_off_linux_even_from_stdin(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "platform", "darwin")
     with warm.compile_in_background([(_Recorder(tmp_path / "x"), (1,))], cores=2, fork_only=True) as child:
         assert child is None
+
+
+PLAIN_RUN = """
+import numpy as np, isasim
+from isasim.cycles import Cycle
+cyc = Cycle(name="short", time_s=np.array([0.0, 5.0, 10.0, 20.0]), speed_m_s=np.array([0.0, 3.0, 3.0, 0.0]))
+print(repr(isasim.simulate("hmmwv-isa", cyc).fuel_kg), isasim._jit.NO_JIT)
+"""
+
+
+@pytest.mark.parametrize("switch", ["ISASIM_NO_JIT", "NUMBA_DISABLE_JIT"])
+def test_either_switch_runs_plain_python(switch):
+    """numba's own NUMBA_DISABLE_JIT=1 runs isasim as plain Python too (it raised AttributeError:
+    numba's decorators then return Python functions, which have no dispatcher to load)."""
+    import os
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k not in ("ISASIM_NO_JIT", "NUMBA_DISABLE_JIT")}
+    out = subprocess.run([sys.executable, "-c", PLAIN_RUN], capture_output=True, text=True, check=True,
+                         env={**env, switch: "1"}).stdout.split()
+    fuel = isasim.simulate("hmmwv-isa", isasim.cycles.Cycle(
+        name="short", time_s=np.array([0.0, 5.0, 10.0, 20.0]), speed_m_s=np.array([0.0, 3.0, 3.0, 0.0]))).fuel_kg
+    assert out[1] == "True" and float(out[0]) == pytest.approx(fuel, rel=1e-12)

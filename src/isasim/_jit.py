@@ -1,7 +1,8 @@
 """One switch between compiled (numba) and plain-Python execution.
 
 Set the environment variable ``ISASIM_NO_JIT=1`` before importing isasim to run
-every kernel as ordinary Python (slow, but debuggable with pdb and prints).
+every kernel as ordinary Python (slow, but debuggable with pdb and prints); numba's own
+``NUMBA_DISABLE_JIT=1`` does the same.
 
 Speed notes for the compiled functions (measured, issue 12; docs/MODEL.md section 10)
 --------------------------------------------------------------------------------------
@@ -56,7 +57,13 @@ import threading
 #: Per thread: how deep inside :func:`plain` calls this thread is (compiled functions then run as Python).
 _PLAIN = threading.local()
 
-NO_JIT = os.environ.get("ISASIM_NO_JIT", "0") not in ("", "0", "false", "False")
+def _set(name) -> bool:
+    return os.environ.get(name, "0") not in ("", "0", "false", "False")
+
+
+#: Plain Python everywhere: ``ISASIM_NO_JIT=1``, or numba's own switch ``NUMBA_DISABLE_JIT=1`` (under
+#: which numba's decorators return the Python functions, which have no dispatcher to load).
+NO_JIT = _set("ISASIM_NO_JIT") or _set("NUMBA_DISABLE_JIT")
 
 if NO_JIT:
     def jit(func=None, **_kwargs):

@@ -72,6 +72,41 @@ def equivalent_masses(pb, pdl, ptc, ratio):
     return base, base + ptc.turbine_inertia_kgm2 * g * g / (r * r)
 
 
+@jit
+def record_states(o, i, t, v_ref, v, gear, accel, brake, w_e, t_eng, m_f, boost, w_t, t_p, t_t, locked, f_brake_act,
+                  r, normal, grade, t_driver, t_isa, soc, e_term, i_bat, engine_state, mode):
+    """Row ``i`` of the output ``o``: the states of :data:`books.STATES` (SI; fuel per cycle [mg] from
+    ``m_f`` [kg], the friction brake's torque at the wheels from its force ``f_brake_act`` and the
+    wheel radius ``r``, the driver's power request from his torque and the engine speed).  A
+    function of its own, not the loop's statements, so that every loop compiles it once (about
+    an eighth of the loop's own compile time, issue 12)."""
+    o[i, S.time_s] = t
+    o[i, S.schedule_speed_m_s] = v_ref
+    o[i, S.speed_m_s] = v
+    o[i, S.gear] = gear
+    o[i, S.accelerator] = accel
+    o[i, S.brake_pedal] = brake
+    o[i, S.engine_speed_rad_s] = w_e
+    o[i, S.engine_torque_Nm] = t_eng
+    o[i, S.fuel_per_cycle_mg] = m_f * 1e6
+    o[i, S.boost] = boost
+    o[i, S.turbine_speed_rad_s] = w_t
+    o[i, S.pump_torque_Nm] = t_p
+    o[i, S.turbine_torque_Nm] = t_t
+    o[i, S.lockup] = 1.0 if locked else 0.0
+    o[i, S.friction_brake_torque_Nm] = f_brake_act * r
+    o[i, S.normal_load_N] = normal
+    o[i, S.grade_rad] = grade
+    o[i, S.driver_torque_request_Nm] = t_driver
+    o[i, S.driver_power_request_W] = t_driver * w_e
+    o[i, S.isa_torque_Nm] = t_isa
+    o[i, S.soc] = soc
+    o[i, S.battery_voltage_V] = e_term
+    o[i, S.battery_current_A] = i_bat
+    o[i, S.engine_state] = engine_state
+    o[i, S.pm_mode] = mode
+
+
 #: Bound per kernel by :func:`kernel_for` (see the module docstring, point 5).
 decide = None
 pedal_source = None
@@ -91,7 +126,7 @@ def _loop(plant, sp, sstate, pp, cyc_t, cyc_v, cyc_grade, cfg):
     f = np.zeros(N_FLOW)            # this step's flows
     interval = np.zeros(N_FLOW)     # the open output interval's flows
     n_in_interval = 0               # steps in the open output interval (row ``row``)
-    row = 0
+    row = np.int64(0)               # (typed, not the literal 0: record_states is compiled for one row type)
     next_decision, n_decisions = 0, 0
     r = pb.wheel_radius_m
     i_fd = pdl.transfer_ratio * pdl.axle_ratio
@@ -106,12 +141,12 @@ def _loop(plant, sp, sstate, pp, cyc_t, cyc_v, cyc_grade, cfg):
     comp = Components(pe, pi, pbat)      # what a strategy's decide sees of the components
 
     v, w_e, gear, soc = cfg.v0, cfg.omega0, cfg.gear0, cfg.soc0
-    t_gear, locked, lock_t, boost, idle_int, drv_int = 1e3, False, 0.0, 0.0, 0.0, 0.0
+    t_gear, locked, lock_t, boost, idle_int, drv_int = 1e3, np.bool_(False), 0.0, 0.0, 0.0, 0.0
     i_now, i_la = 0, 0
     delta = static_compression(pb, np.cos(cyc_grade[0]))
     delta_dot = 0.0
     grade_now, cos_g, sin_g = np.nan, 1.0, 0.0
-    v_p, v_i, t_isa, t_isa_cmd, engine_on_cmd, mode = 0.0, 0.0, 0.0, 0.0, True, 0
+    v_p, v_i, t_isa, t_isa_cmd, engine_on_cmd, mode = 0.0, 0.0, 0.0, 0.0, True, np.int64(0)
     engine_state = eng.ENGINE_RUNNING if cfg.omega0 > 0.0 else eng.ENGINE_OFF
     t_crank_max, t_mot_max, t_gen_max, e_term, i_bat, p_dis_now = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     totals[T.soc_min] = cfg.soc0
@@ -333,16 +368,8 @@ def _loop(plant, sp, sstate, pp, cyc_t, cyc_v, cyc_grade, cfg):
             interval[j] += f[j]
         n_in_interval += 1
         if n_in_interval == 1:
-            o, i = out, row
-            o[i, S.time_s], o[i, S.schedule_speed_m_s], o[i, S.speed_m_s], o[i, S.gear] = t, v_ref, v, gear
-            o[i, S.accelerator], o[i, S.brake_pedal], o[i, S.engine_speed_rad_s] = accel, brake, w_e
-            o[i, S.engine_torque_Nm], o[i, S.fuel_per_cycle_mg], o[i, S.boost] = t_eng, m_f * 1e6, boost
-            o[i, S.turbine_speed_rad_s], o[i, S.pump_torque_Nm], o[i, S.turbine_torque_Nm] = w_t, t_p, t_t
-            o[i, S.lockup], o[i, S.friction_brake_torque_Nm] = 1.0 if locked else 0.0, f_brake_act * r
-            o[i, S.normal_load_N], o[i, S.grade_rad], o[i, S.driver_torque_request_Nm] = normal, grade, t_driver
-            o[i, S.driver_power_request_W], o[i, S.isa_torque_Nm], o[i, S.soc] = t_driver * w_e, t_isa, soc
-            o[i, S.battery_voltage_V], o[i, S.battery_current_A] = e_term, i_bat
-            o[i, S.engine_state], o[i, S.pm_mode] = engine_state, mode
+            record_states(out, row, t, v_ref, v, gear, accel, brake, w_e, t_eng, m_f, boost, w_t, t_p, t_t, locked,
+                          f_brake_act, r, normal, grade, t_driver, t_isa, soc, e_term, i_bat, engine_state, mode)
         if n_in_interval == cfg.record_every or k == cfg.n_steps - 1:
             for j in range(N_FLOW):
                 out[row, N_STATE + j] = interval[j] / (n_in_interval * dt)
@@ -359,20 +386,10 @@ def _loop(plant, sp, sstate, pp, cyc_t, cyc_v, cyc_grade, cfg):
     t_end = t0 + cfg.n_steps * dt
     i_end = advance(cyc_t, i_now, t_end)
     grade_end = sample(cyc_t, cyc_grade, i_end, t_end)
-    o, i = out, row
-    o[i, S.time_s], o[i, S.schedule_speed_m_s] = t_end, sample(cyc_t, cyc_v, i_end, t_end)
-    o[i, S.speed_m_s], o[i, S.gear] = v, gear
-    o[i, S.accelerator], o[i, S.brake_pedal], o[i, S.engine_speed_rad_s] = accel, brake, w_e
-    o[i, S.engine_torque_Nm], o[i, S.fuel_per_cycle_mg], o[i, S.boost] = t_eng, m_f * 1e6, boost
-    o[i, S.turbine_speed_rad_s] = ptx.ratios[gear - 1] * i_fd * v / r
-    o[i, S.pump_torque_Nm], o[i, S.turbine_torque_Nm] = t_p, t_t
-    o[i, S.lockup], o[i, S.friction_brake_torque_Nm] = 1.0 if locked else 0.0, f_brake_act * r
-    o[i, S.normal_load_N] = heave_accel(pb, np.cos(grade_end), delta, delta_dot)[1]
-    o[i, S.grade_rad], o[i, S.driver_torque_request_Nm] = grade_end, t_driver
-    o[i, S.driver_power_request_W], o[i, S.isa_torque_Nm], o[i, S.soc] = t_driver * w_e, t_isa, soc
-    o[i, S.battery_voltage_V] = bat.terminal_voltage(pbat, soc, v_p, v_i) if has_isa else 0.0
-    o[i, S.battery_current_A] = i_bat
-    o[i, S.engine_state], o[i, S.pm_mode] = engine_state, mode
+    record_states(out, row, t_end, sample(cyc_t, cyc_v, i_end, t_end), v, gear, accel, brake, w_e, t_eng, m_f, boost,
+                  ptx.ratios[gear - 1] * i_fd * v / r, t_p, t_t, locked, f_brake_act, r,
+                  heave_accel(pb, np.cos(grade_end), delta, delta_dot)[1], grade_end, t_driver, t_isa, soc,
+                  bat.terminal_voltage(pbat, soc, v_p, v_i) if has_isa else 0.0, i_bat, engine_state, mode)
 
     final = np.zeros(len(FINAL))
     final[X.speed_m_s], final[X.engine_speed_rad_s], final[X.gear], final[X.lockup] = v, w_e, gear, 1.0 if locked else 0.0
@@ -462,6 +479,7 @@ def loop_calls(plant, pedal_fn, pp, decide, sp, sstate, cyc_t):
             (heave_step, (pb, f8, f8, f8, f8, f8)),
             (eng.boost_step, (f8,) * 5),
             (eng.idle_governor_step, (b1, f8, f8, f8, f8, f8)),
+            (record_states, (ty(np.zeros((1, 1))), i8) + (f8,) * 3 + (i8,) + (f8,) * 9 + (b1,) + (f8,) * 9 + (i8, i8)),
             (bat.terminal_voltage, (pbat, f8, f8, f8))]
 
 

@@ -48,7 +48,8 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
   (:mod:`isasim.strategies.default`), and a run that compiles it on an empty cache has a second
   process compile the loop's callees from the last while this one goes from the first
   (:func:`isasim.simulation.kernel.loop_calls`).  Both powertrains, alternating with the
-  previous main: 12.8-14.2 -> 6.8-7.1 s (5.6-5.9 s in a faster minute; docs/MODEL.md section 10).
+  previous main: 12.8-14.2 -> 6.8-7.1 s (5.6-5.9 s in a faster minute; docs/MODEL.md section 10);
+  the loop's state records as one function (``kernel.record_states``): 6.5-7.6 -> 5.9-6.4 s.
 """
 import functools
 import os

@@ -80,9 +80,9 @@ else:
     from numba.extending import typeof_impl
 
     def _whole_cache_writes():
-        """Make numba's write of a cache entry a critical section of the command line's Ctrl-C
-        (:func:`isasim.interrupts.critical`: the exit waits for its end; nothing without the
-        handler).  numba writes the index (signature -> data file) and then the data file: a
+        """Make numba's write of a cache entry a critical section (:func:`isasim.interrupts.critical`):
+        the command line's Ctrl-C exit, and the end of a compiling helper process (SIGTERM,
+        :func:`isasim.interrupts.end_quietly_on`), wait for its end; nothing changes without them.  numba writes the index (signature -> data file) and then the data file: a
         process ended between the two leaves an index naming a data file not yet written, or a
         stale one of the function's previous source (numba numbers a new source's files from 1
         again), whose old machine code the next process loads."""

@@ -35,7 +35,7 @@ GRACE_S = 0.3          # the helper thread's wait for the main thread's handler
 _lock = threading.RLock()
 _cleanups: list = []   # callables run (last first) before the exit
 _critical = [0]        # depth of critical sections
-_pending = [False]     # a SIGINT arrived inside a critical section
+_pending = [None]      # what a signal that arrived inside a critical section does at its end
 _installed: list = []  # (previous handler, previous wakeup fd, pipe) while guarded
 _line_open = [False]   # stderr ends inside a progress line (see :func:`stderr_line_open`)
 
@@ -63,9 +63,24 @@ def _exit_now() -> None:
 
 def _on_sigint(signum, frame) -> None:
     if _critical[0]:
-        _pending[0] = True
+        _pending[0] = _exit_now
         return
     _exit_now()
+
+
+def end_quietly_on(signum, code: int = 0) -> None:
+    """End this process with ``code`` at ``signum``: at once, or at the end of the :func:`critical`
+    section the signal arrives in (numba's write of a cache entry, :mod:`isasim._jit`).  For a
+    helper process, which stages no outputs and has nothing to say: no clean-ups, no message."""
+    def end():
+        os._exit(code)
+
+    def handler(signum, frame):
+        if _critical[0]:
+            _pending[0] = end
+        else:
+            end()
+    signal.signal(signum, handler)
 
 
 #: The name of :func:`install`'s helper thread (it holds no lock while it waits on its pipe: a
@@ -169,10 +184,11 @@ def critical():
     finally:
         with _lock:
             _critical[0] -= 1
-            if _critical[0] == 0 and _pending[0]:
-                _pending[0] = False
-                if _installed:
-                    _exit_now()
+            if _critical[0] == 0 and _pending[0] is not None:
+                then, _pending[0] = _pending[0], None
+                if then is not _exit_now or _installed:
+                    then()
 
 
-__all__ = ["guard", "install", "uninstall", "on_interrupt", "critical", "exit_process", "EXIT_INTERRUPTED"]
+__all__ = ["guard", "install", "uninstall", "on_interrupt", "critical", "end_quietly_on", "exit_process",
+           "EXIT_INTERRUPTED"]

@@ -140,7 +140,9 @@ def _other_threads() -> list:
 def compile_in_background(calls, cores=None, fork_only=False):
     """Compile ``calls`` (``[(compiled function, argument types)]``, in turn) into numba's disk cache
     in a child process while the block runs; the child is ended when the block ends (or at a
-    Ctrl-C), finished or not, but never inside a write to the cache (:func:`_end_between_writes`).
+    Ctrl-C), finished or not, but never inside a write to the cache: SIGTERM ends it after the
+    write it is inside (numba's writes are critical sections, ``isasim._jit._whole_cache_writes``;
+    :func:`isasim.interrupts.end_quietly_on`).
     With a warm cache the child only reads the cache.
 
     Nothing is started (the block runs alone) with no calls, on a single core (``cores``:
@@ -215,7 +217,7 @@ END_GRACE_S = 2.0
 
 def _compile_child(calls, parent):
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the parent handles Ctrl-C and ends this process
-    _end_between_writes()
+    interrupts.end_quietly_on(signal.SIGTERM)        # at once, or after the cache write it is inside
     with contextlib.suppress(ValueError, OSError):
         signal.set_wakeup_fd(-1)                      # (a forked child: not the parent's Ctrl-C pipe)
     _end_with(parent)
@@ -224,42 +226,6 @@ def _compile_child(calls, parent):
             getattr(fn, "inner", fn).compile(tuple(sig))
         except Exception:                             # noqa: BLE001 - the loop's own compilation reports it
             pass
-
-
-def _end_between_writes():
-    """Have SIGTERM end this process at once, or, inside numba's write of a cache entry, after it.
-
-    numba writes an entry in two steps, each a temporary file renamed into place: the index
-    (signature -> data file name), then the data file.  A process killed between the two leaves
-    an index naming a data file that is not there (the next process compiles anew), or one left
-    by the function's previous source: numba numbers a new source's data files from 1 again, so
-    the next process would load the old machine code (seen with numba 0.68: a function edited
-    from ``x + 1`` to ``x + 2`` went on returning ``x + 1``).  SIGKILL (the parent's death,
-    :func:`_end_with`) cannot wait; the parent's end of the block sends SIGTERM."""
-    try:
-        from numba.core.caching import IndexDataCacheFile
-    except ImportError:
-        return
-    writing, ended = [0], [False]
-    save = IndexDataCacheFile.save
-
-    def whole(self, key, data):
-        writing[0] += 1
-        try:
-            return save(self, key, data)
-        finally:
-            writing[0] -= 1
-            if ended[0] and not writing[0]:
-                os._exit(0)
-
-    def on_sigterm(signum, frame):
-        if writing[0]:
-            ended[0] = True
-        else:
-            os._exit(0)
-
-    IndexDataCacheFile.save = whole                   # (this process only: a child of its own)
-    signal.signal(signal.SIGTERM, on_sigterm)
 
 
 def _end_with(parent):

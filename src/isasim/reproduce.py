@@ -135,21 +135,22 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, figures: bool = True, opt
 
     t_start = time.perf_counter()
     with staged_directory(out, force, output_names(figures, optimal)) as tmp:    # renamed to out when complete
-        runs, writing = {}, [0.0]
+        runs, writing_s = {}, 0.0
 
         def keep(key, result):
             """Write the run and book its summary as soon as it is done; a Table 3 run's series are then
             dropped (only :data:`FIGURE_RUNS` are drawn): 4.4 MB each of the peak RSS (issue 12)."""
+            nonlocal writing_s
             start = time.perf_counter()
             storage.write(result, tmp / RUNS_DIR / key)
             runs[key] = jsonable(result.summary())
-            writing[0] += time.perf_counter() - start
+            writing_s += time.perf_counter() - start
             return result if key in FIGURE_RUNS else replace(result, series={})
 
         results = simulate_runs(log, on_result=keep)
         rate = results["isa"].meta.get("table3_rate")
         report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
-                  "wall_time_s": time.perf_counter() - t_start - writing[0], "runs": runs,
+                  "wall_time_s": time.perf_counter() - t_start - writing_s, "runs": runs,
                   "figures": {}, "report_html": None, "figures_wall_time_s": 0.0}
         if optimal:
             from .optimal.compare import reproduce_section

@@ -16,8 +16,7 @@ from ..cycles import Cycle, load_cycle
 from ..errors import InputError
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
 from ..strategies.base import bind
-from ..strategies.default import PAPER, decide_default, shared as shared_decide
-from ..strategies.paper import decide_paper
+from ..strategies.default import decide_default, paper_part, shared as shared_decide
 from ..vehicle import Vehicle, load_vehicle
 from . import books, kernel
 from .plant import plant_of
@@ -231,7 +230,7 @@ def _compiling_alongside(loop, decide, plant, pedal_fn, pp, sp_loop, sstate, cyc
         return contextlib.nullcontext()
     from .warm import compile_in_background
     try:
-        calls = kernel.loop_calls(plant, pedal_fn, pp, decide_paper, sp_loop[PAPER + 1], sstate, cyc_t)
+        calls = kernel.loop_calls(plant, pedal_fn, pp, *paper_part(sp_loop), sstate, cyc_t)
     except Exception:                      # noqa: BLE001 - only time is at stake: the loop compiles alone
         return contextlib.nullcontext()
     return compile_in_background(calls[::-1], fork_only=True)

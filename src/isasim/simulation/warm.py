@@ -128,7 +128,8 @@ def _forks_safely() -> bool:
     """Whether a child forked now is safe: on Linux, with no other Python thread running (unlike
     :func:`start_method`, which forks a script read from stdin anyway, a spawned child being unable
     to read it again)."""
-    return sys.platform.startswith("linux") and start_method() == "fork" and not _other_threads()
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods() \
+        and not _other_threads()
 
 
 def _other_threads() -> list:

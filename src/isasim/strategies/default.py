@@ -45,6 +45,13 @@ def typed(cls, values=None) -> NamedTuple:
     return cls(*(hints[f](v) for f, v in zip(cls._fields, values)))
 
 
+def paper_part(sp):
+    """``(decide_paper, its parameters)`` from the shared loop's parameters ``sp``: the strategy
+    function the loop's compilation reaches through the inlined :func:`decide_default` (besides
+    the trivial :func:`decide_none`), for a helper that compiles it beforehand."""
+    return decide_paper, sp[PAPER + 1]
+
+
 def loop_decide(decide):
     """The decide the loop is compiled with for a strategy whose decide is ``decide``."""
     return decide_default if decide in _SLOTS else decide

@@ -137,3 +137,18 @@ def test_params_of_another_record_keep_the_strategys_own_loop():
     sp = Reordered(*[float(i) for i in range(len(PaperParams._fields))])
     decide, sp_loop = shared(decide_paper, sp)
     assert decide is decide_paper and sp_loop is sp
+
+
+def test_the_cold_start_helper_compiles_the_decide_first_then_from_the_last():
+    """The helper starts with the paper strategy's decide, at the middle of the loop where the two
+    processes would otherwise meet (and both compile it), then goes from the loop's last call."""
+    from isasim.simulation.simulate import helper_order
+    from isasim.simulation.warm import WARM_CYCLE
+    strategy = PaperStrategy()
+    sp, state = bind(strategy, HYBRID, 0.02)
+    calls = kernel.loop_calls(plant_of(HYBRID), driver_pedals, DRIVER, decide_paper, shared(strategy.decide, sp)[1][2],
+                              state, WARM_CYCLE.time_s)
+    order = helper_order(calls, decide_paper)
+    assert sorted(map(id, order)) == sorted(map(id, calls))          # every call once
+    assert order[0][0] is decide_paper and all(c[0] is not decide_paper for c in order[1:])
+    assert order[1:] == [c for c in calls[::-1] if c[0] is not decide_paper]

@@ -341,6 +341,86 @@ def test_figures_drawn_in_parallel_are_those_drawn_in_turn(tmp_path, conv):
     assert notes[1] == notes[2] == ["figure refused skipped: no data for it\n"]
 
 
+def test_figures_drawn_ahead_are_those_drawn_with_the_rest(tmp_path, conv, isa):
+    """The vehicles' figures, drawn by a second process while the block goes on, write the same PNG
+    bytes as drawn with the rest, and come back in the builders' order."""
+    from isasim.plots.sets import drawing_ahead, vehicle_builders, write_figures
+
+    builders = vehicle_builders(conv.vehicle, isa.vehicle) + run_builders_of(conv)[:1]
+    with drawing_ahead(vehicle_builders(conv.vehicle, isa.vehicle), tmp_path / "ahead") as ahead:
+        assert ahead is not None                        # (Linux, 2 cores: started)
+        written = write_figures(builders, tmp_path / "ahead", ahead=ahead, workers=1)
+    in_turn = write_figures(builders, tmp_path / "turn", workers=1)
+    assert list(written) == list(in_turn) == ["fig01_bsfc_map", "fig03_04_power_limits", "fig09_speed"]
+    for stem in written:
+        assert written[stem][0].read_bytes() == in_turn[stem][0].read_bytes()
+
+
+def run_builders_of(result):
+    from isasim.plots.sets import run_builders
+    return [b for b in run_builders(result) if b[0] == "fig09_speed"]
+
+
+def test_a_figure_that_fails_ahead_is_drawn_again_and_reported_by_the_job(tmp_path, conv):
+    """An error in the drawing-ahead process is not lost there: the job draws that figure (and the
+    ones after it) itself, so the error is raised where the user sees it; a skip keeps its note."""
+    from isasim.plots.sets import drawing_ahead, write_figures
+    calls = []
+
+    def broken():
+        calls.append(1)                                 # (in this process only: the child's list is its own)
+        raise RuntimeError("drawing bug")
+
+    def refuse():
+        raise ValueError("no data for it")
+
+    builders = [("refused", refuse), ("broken", broken)] + run_builders_of(conv)
+    notes = []
+    with pytest.raises(RuntimeError, match="drawing bug"):
+        with drawing_ahead(builders, tmp_path) as ahead:
+            assert sorted(ahead.outcomes()) == ["refused"]   # drawn ahead: the skip only
+            write_figures(builders, tmp_path, log=notes.append, ahead=ahead, workers=1)
+    assert calls == [1] and notes == []                 # raised before the notes are given
+
+
+def test_a_killed_drawing_ahead_leaves_its_figures_to_the_job(tmp_path, conv, isa):
+    """A drawing-ahead process that died (killed, out of memory) costs only time: the job draws all."""
+    from isasim.plots.sets import drawing_ahead, vehicle_builders, write_figures
+    builders = vehicle_builders(conv.vehicle, isa.vehicle)
+    with drawing_ahead(builders, tmp_path) as ahead:
+        ahead._proc.kill()
+        ahead._proc.join()
+        assert ahead.outcomes() == {}
+        written = write_figures(builders, tmp_path, ahead=ahead, workers=1)
+    assert list(written) == ["fig01_bsfc_map", "fig03_04_power_limits"]
+
+
+def test_nothing_is_drawn_ahead_on_one_core(tmp_path, conv, monkeypatch):
+    import isasim.plots.sets as sets
+    monkeypatch.setattr(sets, "usable_cores", lambda: 1)
+    with sets.drawing_ahead(run_builders_of(conv), tmp_path) as ahead:
+        assert ahead is None
+    assert not list(tmp_path.iterdir())
+
+
+def test_inefficient_time_is_the_maps_bsfc_at_each_sample(conv, isa):
+    """Figs. 13-14's inefficient time takes each sample's BSFC as n_cyl m_f / (4 pi T) (the fuel per
+    cycle over the brake work per cycle); that is the map's BSFC at the sample's speed and torque
+    (bsfc_g_kWh, which inverts the torque table), sample by sample."""
+    from isasim.components.engine import FOUR_PI
+    from isasim.plots.operating_points import inefficient_time_s
+    from isasim.plots._common import sample_dt, series
+    for r in (conv, isa):
+        e = r.vehicle.engine
+        w, tq = series(r, "engine_speed_rad_s"), series(r, "engine_torque_Nm")
+        on = (w > 1.0) & (tq > 0.0)
+        from_cycle = e.n_cyl * series(r, "fuel_per_cycle_mg")[on] * 1e-6 / (FOUR_PI * tq[on]) * 3.6e9
+        from_map = np.array([bsfc_g_kWh(e, float(a), float(b)) for a, b in zip(w[on], tq[on])])
+        np.testing.assert_allclose(from_cycle, from_map, rtol=1e-9)
+        threshold = float(np.median(from_map))
+        assert inefficient_time_s(r, e, threshold) == pytest.approx(np.sum(from_map > threshold) * sample_dt(r))
+
+
 # ------------------------------------------------------------------ saved runs and the command line
 def test_saved_run_round_trip(tmp_path, isa):
     """A saved run directory reads back into the Result's arrays, audit and figures."""

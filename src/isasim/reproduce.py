@@ -47,6 +47,7 @@ is replaced (as a whole, at the end) only with ``force``.
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from dataclasses import replace
@@ -147,21 +148,33 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, figures: bool = True, opt
             writing_s += time.perf_counter() - start
             return result if key in FIGURE_RUNS else replace(result, series={})
 
-        results = simulate_runs(log, on_result=keep)
-        rate = results["isa"].meta.get("table3_rate")
-        report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
-                  "wall_time_s": time.perf_counter() - t_start - writing_s, "runs": runs,
-                  "figures": {}, "report_html": None, "figures_wall_time_s": 0.0}
-        if optimal:
-            from .optimal.compare import reproduce_section
-            log(f"optimal: dynamic programming and its replay on {CYCLE} ... ")
-            start = time.perf_counter()
-            report["optimal"] = jsonable(reproduce_section(results, load_cycle(CYCLE)))
-            log(f"{time.perf_counter() - start:.1f} s\n")
-        if figures:
-            report.update(_draw(tmp, report, results, log, shown=out))
+        with _vehicle_figures_ahead(tmp / FIGURES_DIR, figures) as ahead:
+            results = simulate_runs(log, on_result=keep)
+            rate = results["isa"].meta.get("table3_rate")
+            report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
+                      "wall_time_s": time.perf_counter() - t_start - writing_s, "runs": runs,
+                      "figures": {}, "report_html": None, "figures_wall_time_s": 0.0}
+            if optimal:
+                from .optimal.compare import reproduce_section
+                log(f"optimal: dynamic programming and its replay on {CYCLE} ... ")
+                start = time.perf_counter()
+                report["optimal"] = jsonable(reproduce_section(results, load_cycle(CYCLE)))
+                log(f"{time.perf_counter() - start:.1f} s\n")
+            if figures:
+                report.update(_draw(tmp, report, results, log, shown=out, ahead=ahead))
         write_files(tmp, {SUMMARY_NAME: report})
     return report
+
+
+def _vehicle_figures_ahead(figures_dir: Path, figures: bool):
+    """A block in which the figures of the vehicles alone (Figs. 1, 3 and 4) are drawn by a second
+    process while the runs go (:func:`isasim.plots.sets.drawing_ahead`); a block alone without
+    figures."""
+    if not figures:
+        return contextlib.nullcontext()
+    from .plots.sets import drawing_ahead, vehicle_builders
+    vehicles = {key: _vehicle(spec) for key, spec, _ in RUNS if key in FIGURE_RUNS}
+    return drawing_ahead(vehicle_builders(vehicles["conventional"], vehicles["isa"]), figures_dir)
 
 
 def simulate_runs(log=None, hybrid_changes: dict | None = None, on_result=None) -> dict:
@@ -228,16 +241,17 @@ def _vehicle_label(spec) -> str:
     return spec if isinstance(spec, str) else f"{spec[0]} (modified)"
 
 
-def _draw(out: Path, report: dict, results: dict, log, shown=None) -> dict:
+def _draw(out: Path, report: dict, results: dict, log, shown=None, ahead=None) -> dict:
     """Draw the figures into ``out/figures`` and write ``out/report.html``; the report's figure keys.
 
-    ``shown``: the directory named in the log (``out`` is then its staging directory)."""
+    ``shown``: the directory named in the log (``out`` is then its staging directory); ``ahead``:
+    the figures drawn while the runs went (:func:`_vehicle_figures_ahead`)."""
     from .plots.sets import reproduce_builders, write_figures
     from .report import write_report                 # it imports this module
 
     start = time.perf_counter()
     log(f"figures -> {Path(shown or out) / FIGURES_DIR} ... ")
-    figures = write_figures(reproduce_builders(results, report), out / FIGURES_DIR, log=log)
+    figures = write_figures(reproduce_builders(results, report), out / FIGURES_DIR, log=log, ahead=ahead)
     path = write_report(out, report, results, figures)
     elapsed = time.perf_counter() - start
     log(f"{len(figures)} figures and {path.name}, {elapsed:.1f} s\n")

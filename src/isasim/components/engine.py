@@ -204,9 +204,12 @@ def fuel_for_torque(p, speed, torque):
 def bsfc_g_kWh(p, speed, torque):
     """Brake specific fuel consumption [g/kWh] at a steady point: :func:`bsfc_jit`, NaN where the
     power is not positive or the torque is beyond the table."""
-    if torque <= 0.0 or speed <= 0.0 or speed * torque <= 0.0 or np.isnan(fuel_for_torque(p, speed, torque)):
+    if torque <= 0.0 or speed <= 0.0 or speed * torque <= 0.0:
         return np.nan
-    return float(bsfc_jit(p, speed, torque))
+    m_f = fuel_for_torque(p, speed, torque)          # (inverted once: bsfc_jit's own steps with it)
+    if np.isnan(m_f):
+        return np.nan
+    return float(fuel_flow(p, speed, m_f) * 3.6e9 / (speed * torque))
 
 
 @jit

@@ -9,8 +9,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.colors import LogNorm
 
-from .._jit import plain
-from ..components.engine import bsfc_g_kWh
+from ..components.engine import FOUR_PI
 from ._common import LABELS, RPM, is_hybrid, keep, new_figure, run_label, sample_dt, series
 from .maps import INEFFICIENT_FACTOR, draw_bsfc_contours
 
@@ -27,13 +26,18 @@ def _edges(lo, hi, width):
 
 def inefficient_time_s(result, engine, threshold_g_kWh) -> float:
     """Time [s] the engine spends delivering positive torque at a map BSFC above ``threshold_g_kWh``
-    (the inefficient region of Fig. 1), from the samples' speed and torque."""
+    (the inefficient region of Fig. 1), from the samples' fuel per cycle ``m_f`` and torque ``T``.
+
+    A four-stroke engine's BSFC is its fuel per cycle over its brake work per cycle,
+    ``n_cyl m_f / (4 pi T)`` (speed cancels); a sample's torque is the map's at its speed and
+    ``m_f``, so this is the map's BSFC at the sample's point, without inverting the map per sample
+    (0.5 s a figure as Python)."""
     w = series(result, "engine_speed_rad_s")
     tq = series(result, "engine_torque_Nm")
     on = (w > 1.0) & (tq > 0.0)
-    bsfc_at = plain(bsfc_g_kWh)     # as Python: 0.24 s for 12,600 samples, against 0.54 s with compiled copies to load
-    b = np.array([bsfc_at(engine, float(wi), float(ti)) for wi, ti in zip(w[on], tq[on])])
-    return float(np.sum(b > threshold_g_kWh)) * sample_dt(result)
+    m_f = series(result, "fuel_per_cycle_mg")[on] * 1e-6                     # [kg per cylinder per cycle]
+    bsfc = engine.n_cyl * m_f / (FOUR_PI * tq[on]) * 3.6e9                   # [kg/J] -> [g/kWh]
+    return float(np.sum(bsfc > threshold_g_kWh)) * sample_dt(result)
 
 
 def fig13_14_operating_points(result, vehicle=None):

@@ -1,13 +1,15 @@
 """Which figures are drawn for a reproduce job and for a single run, their captions, and writing them."""
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import os
 import signal
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..interrupts import on_interrupt
-from ..simulation.warm import usable_cores
+from ..simulation.warm import end_with, forks_safely, usable_cores
 from ._common import is_hybrid
 from .energy import ablation_bars, energy_flow
 from .maps import INEFFICIENT_FACTOR, fig1_bsfc_map, fig3_4_power_limits
@@ -55,15 +57,24 @@ OPTIMAL_CAPTIONS = {
 OPTIMAL_STEMS = tuple(OPTIMAL_CAPTIONS)
 
 
+def vehicle_builders(conv_vehicle, isa_vehicle):
+    """``[(stem, builder)]`` of the reproduce job's figures that need only its vehicles, not its runs
+    (Figs. 1, 3 and 4; either vehicle may be None): they can be drawn while the runs go
+    (:func:`drawing_ahead`)."""
+    out = []
+    map_vehicle = conv_vehicle if conv_vehicle is not None else isa_vehicle
+    if map_vehicle is not None:
+        out.append(("fig01_bsfc_map", lambda: fig1_bsfc_map(map_vehicle)))
+    if isa_vehicle is not None:
+        out.append(("fig03_04_power_limits", lambda: fig3_4_power_limits(isa_vehicle)))
+    return out
+
+
 def reproduce_builders(results: dict, report: dict | None):
     """``[(stem, builder)]`` for a reproduce job's results (run key -> Result); only what the runs allow."""
     conv, isa = results.get("conventional"), results.get("isa")
-    out = []
+    out = vehicle_builders(conv.vehicle if conv is not None else None, isa.vehicle if isa is not None else None)
     any_run = conv or isa
-    if any_run is not None:
-        out.append(("fig01_bsfc_map", lambda: fig1_bsfc_map(any_run.vehicle)))
-    if isa is not None:
-        out.append(("fig03_04_power_limits", lambda: fig3_4_power_limits(isa.vehicle)))
     if any_run is not None:
         out.append(("fig09_speed", lambda: fig9_speed(conv, isa)))
     if isa is not None:
@@ -133,7 +144,7 @@ def save_figure(fig, out_dir, stem) -> list[Path]:
     return [png, svg]
 
 
-def write_figures(builders, out_dir, log=None, workers=None) -> dict:
+def write_figures(builders, out_dir, log=None, workers=None, ahead=None) -> dict:
     """Build and save each figure (one in memory at a time per process); return stem -> [png, svg].
 
     A figure whose data do not allow it (e.g. no regenerative braking for Fig. 12) is
@@ -141,8 +152,25 @@ def write_figures(builders, out_dir, log=None, workers=None) -> dict:
     most 2) and where processes can be forked, the figures are drawn by that many forked
     processes, which inherit the results and matplotlib already imported (drawing is most
     of ``isasim reproduce``'s time, issue 12); the files and the notes are the same as drawn
-    in turn, in the builders' order.
+    in turn, in the builders' order.  ``ahead``: a :func:`drawing_ahead` block's drawing, whose
+    figures are taken from it (those it could not draw are drawn here).
     """
+    outcomes = ahead.outcomes() if ahead is not None else {}
+    rest = [(stem, build) for stem, build in builders if stem not in outcomes]
+    outcomes.update(zip((stem for stem, _ in rest), _draw_all(rest, out_dir, workers)))
+    written = {}
+    for stem, _ in builders:
+        paths, note = outcomes[stem]
+        if paths is None:
+            if log:
+                log(note)
+        else:
+            written[stem] = [Path(p) for p in paths]
+    return written
+
+
+def _draw_all(builders, out_dir, workers) -> list:
+    """``[(paths, note)]`` of :func:`_draw_one` for each builder, in turn or by forked processes."""
     workers = min(2, usable_cores()) if workers is None else workers
     if workers > 1 and len(builders) > 1 and "fork" in mp.get_all_start_methods():
         _PENDING[:] = builders
@@ -165,16 +193,8 @@ def write_figures(builders, out_dir, log=None, workers=None) -> dict:
         finally:
             _PENDING.clear()
         pool.shutdown(wait=True)
-    else:
-        outcomes = [_draw_one(stem, build, out_dir) for stem, build in builders]
-    written = {}
-    for (stem, _), (paths, note) in zip(builders, outcomes):
-        if paths is None:
-            if log:
-                log(note)
-        else:
-            written[stem] = [Path(p) for p in paths]
-    return written
+        return outcomes
+    return [_draw_one(stem, build, out_dir) for stem, build in builders]
 
 
 #: The builders a forked drawing process reads (set by :func:`write_figures` before forking).
@@ -200,3 +220,79 @@ def _draw_one(stem, build, out_dir):
     paths = save_figure(fig, out_dir, stem)
     fig.clear()
     return [str(p) for p in paths], None
+
+
+@contextlib.contextmanager
+def drawing_ahead(builders, out_dir):
+    """A block during which one forked process draws ``builders`` into ``out_dir``: figures whose
+    data exist before the block's work, such as the reproduce job's vehicle figures
+    (:func:`vehicle_builders`) while its runs go, one run at a time on one core (a warm job's
+    second core was idle for its first 2 s, issue 12).
+
+    Yields an :class:`AheadDrawing` for :func:`write_figures`, or None where nothing was started
+    (no builders, one usable core, or no safe fork: :func:`~isasim.simulation.warm.forks_safely`):
+    the figures are then drawn with the rest.  The process is killed if the block raises or at
+    a Ctrl-C, and ends with this process (``PR_SET_PDEATHSIG``)."""
+    if not builders or usable_cores() < 2 or not forks_safely():
+        yield None
+        return
+    receive, send = mp.get_context("fork").Pipe(duplex=False)
+    proc = mp.get_context("fork").Process(target=_draw_ahead, args=(builders, str(out_dir), send, os.getpid()),
+                                          name="isasim-draw", daemon=True)
+    try:
+        proc.start()
+    except OSError:                        # fork refused (a process limit, strict overcommit): drawn later
+        proc = None
+    send.close()                           # (the child's copy stays open: its end is this one's EOF)
+    if proc is None:
+        receive.close()
+        yield None
+        return
+    drawing = AheadDrawing(proc, receive)
+
+    def end():
+        if proc.is_alive():
+            proc.kill()
+
+    try:
+        with on_interrupt(end):
+            yield drawing
+    except BaseException:
+        end()
+        raise
+    finally:
+        drawing.outcomes()                 # (at once after a kill: its pipe is closed)
+        receive.close()
+
+
+class AheadDrawing:
+    """The figures a :func:`drawing_ahead` process draws."""
+
+    def __init__(self, proc, receive):
+        self._proc, self._receive, self._outcomes = proc, receive, None
+
+    def outcomes(self) -> dict:
+        """stem -> ``(paths, note)`` as :func:`_draw_one` gives, for each figure the process drew, in
+        its order; waits for it.  A figure that raised (other than a skip) and the ones after it are
+        missing, and all are if the process died: :func:`write_figures` draws them again, so that
+        an error is reported by the job itself."""
+        if self._outcomes is None:
+            try:
+                self._outcomes = dict(self._receive.recv())
+            except (EOFError, OSError):
+                self._outcomes = {}
+            self._proc.join()
+        return dict(self._outcomes)
+
+
+def _draw_ahead(builders, out_dir, send, parent):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)      # the job handles Ctrl-C and ends this process
+    end_with(parent)
+    done = []
+    try:
+        for stem, build in builders:
+            done.append((stem, _draw_one(stem, build, out_dir)))
+    except Exception:                                 # noqa: BLE001 - drawn again, and reported, by the job
+        pass
+    send.send(done)
+    send.close()

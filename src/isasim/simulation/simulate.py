@@ -222,18 +222,30 @@ def _strategy_for(veh, strategy, dt_s):
 
 def _compiling_alongside(loop, decide, plant, pedal_fn, pp, sp_loop, sstate, cyc_t):
     """A block in which a second process compiles the functions the default strategies' loop
-    calls (:func:`kernel.loop_calls`, from the last), if this process is about to compile that
-    loop on an empty cache (no index of it on disk) and may start one
-    (:func:`warm.compile_in_background`, forked only): the loop, compiled here from the first
-    call on, reads each one the helper has finished from numba's cache.  Else a block alone."""
+    calls (:func:`kernel.loop_calls`), if this process is about to compile that loop on an
+    empty cache (no index of it on disk) and may start one (:func:`warm.compile_in_background`,
+    forked only): the loop, compiled here from the first call on, reads each one the helper
+    has finished from numba's cache.  Else a block alone.
+
+    The helper starts with the strategy's decide, the largest of them (a fifth of their compile
+    time, with the functions it calls), then goes from the last call back
+    (:func:`helper_order`): started from the last, the two processes met at the decide, half
+    way, and both compiled it."""
     if decide is not decide_default or NO_JIT or loop.signatures or kernel.on_disk(loop):
         return contextlib.nullcontext()
     from .warm import compile_in_background
     try:
-        calls = kernel.loop_calls(plant, pedal_fn, pp, *paper_part(sp_loop), sstate, cyc_t)
+        paper, paper_sp = paper_part(sp_loop)
+        calls = kernel.loop_calls(plant, pedal_fn, pp, paper, paper_sp, sstate, cyc_t)
     except Exception:                      # noqa: BLE001 - only time is at stake: the loop compiles alone
         return contextlib.nullcontext()
-    return compile_in_background(calls[::-1], fork_only=True)
+    return compile_in_background(helper_order(calls, paper), fork_only=True)
+
+
+def helper_order(calls, decide) -> list:
+    """The order in which the cold start's helper compiles the loop's ``calls``: the calls of
+    ``decide`` first, then the others from the last (:func:`_compiling_alongside`)."""
+    return [c for c in calls if c[0] is decide] + [c for c in calls[::-1] if c[0] is not decide]
 
 
 def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_soc, v0, gear0) -> Result:

@@ -124,7 +124,7 @@ def start_method() -> str:
     return "spawn"
 
 
-def _forks_safely() -> bool:
+def forks_safely() -> bool:
     """Whether a child forked now is safe: on Linux, with no other Python thread running (unlike
     :func:`start_method`, which forks a script read from stdin anyway, a spawned child being unable
     to read it again)."""
@@ -151,13 +151,13 @@ def compile_in_background(calls, cores=None, fork_only=False):
     slow this process down, in a process that multiprocessing started (a process pool's or a
     Dask cluster's worker, whose siblings already use the other cores), or, with ``fork_only``
     (a library call: a spawned child would run a script without a ``__main__`` guard again),
-    where the child could not be forked safely (:func:`_forks_safely`: Linux, no other thread;
+    where the child could not be forked safely (:func:`forks_safely`: Linux, no other thread;
     :func:`start_method` forks a script read from stdin anyway); nor where the system
     refuses the child (``OSError``: a process limit, memory under strict overcommit)."""
     calls = list(calls)
     cores = usable_cores() if cores is None else cores
     if cores < 2 or not calls or multiprocessing.parent_process() is not None \
-            or (fork_only and not _forks_safely()):
+            or (fork_only and not forks_safely()):
         yield None
         return
     child = multiprocessing.get_context(start_method()).Process(target=_compile_child, args=(calls, os.getpid()),
@@ -221,7 +221,7 @@ def _compile_child(calls, parent):
     interrupts.end_quietly_on(signal.SIGTERM)        # at once, or after the cache write it is inside
     with contextlib.suppress(ValueError, OSError):
         signal.set_wakeup_fd(-1)                      # (a forked child: not the parent's Ctrl-C pipe)
-    _end_with(parent)
+    end_with(parent)
     for fn, sig in calls:
         try:
             getattr(fn, "inner", fn).compile(tuple(sig))
@@ -229,7 +229,7 @@ def _compile_child(calls, parent):
             pass
 
 
-def _end_with(parent):
+def end_with(parent):
     """Linux: have the kernel end this process when its parent ends (``PR_SET_PDEATHSIG``).  A
     parent ended by SIGTERM or SIGKILL (``kill``, ``timeout``, a batch system, the OOM killer)
     runs no clean-up: the child went on compiling alone, holding the parent's stdout and stderr
@@ -245,4 +245,5 @@ def _end_with(parent):
         os._exit(0)
 
 
-__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "compile_in_background", "usable_cores"]
+__all__ = ["WARM_CYCLE", "WarmCase", "warm_up", "kernel_lock", "start_method", "forks_safely", "compile_in_background",
+           "usable_cores", "end_with"]

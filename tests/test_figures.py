@@ -341,66 +341,83 @@ def test_figures_drawn_in_parallel_are_those_drawn_in_turn(tmp_path, conv):
     assert notes[1] == notes[2] == ["figure refused skipped: no data for it\n"]
 
 
-def test_figures_drawn_ahead_are_those_drawn_with_the_rest(tmp_path, conv, isa):
-    """The vehicles' figures, drawn by a second process while the block goes on, write the same PNG
-    bytes as drawn with the rest, and come back in the builders' order."""
-    from isasim.plots.sets import drawing_ahead, vehicle_builders, write_figures
+def test_the_drawing_process_draws_what_the_job_draws_in_turn(tmp_path, conv, isa):
+    """A drawing process (isasim.plots.drawing) draws its first builders, then each batch the job
+    sends (by name and pickled arguments), each figure once: the same PNG bytes as drawn in turn."""
+    from isasim.plots.drawing import drawing_process
+    from isasim.plots.sets import run_figure_builders, vehicle_builders, write_figures
+    with drawing_process(tmp_path / "p", "isasim.plots.sets:vehicle_builders", conv.vehicle, isa.vehicle) as d:
+        assert d is not None                            # (Linux, 2 cores: started)
+        d.draw("isasim.plots.sets:run_figure_builders", conv, isa)
+        d.draw("isasim.plots.sets:vehicle_builders", conv.vehicle, isa.vehicle)     # already drawn: not again
+        drawn = d.outcomes()
+    builders = vehicle_builders(conv.vehicle, isa.vehicle) + run_figure_builders(conv, isa)
+    assert list(drawn) == [stem for stem, _ in builders]
+    in_turn = write_figures(builders, tmp_path / "t", workers=1)
+    got = write_figures(builders, tmp_path / "unused", drawn=drawn)
+    assert list(got) == list(in_turn)
+    for stem in in_turn:
+        assert got[stem][0].read_bytes() == in_turn[stem][0].read_bytes()
+    assert not (tmp_path / "unused").exists()           # (nothing left to draw)
 
-    builders = vehicle_builders(conv.vehicle, isa.vehicle) + run_builders_of(conv)[:1]
-    with drawing_ahead(vehicle_builders(conv.vehicle, isa.vehicle), tmp_path / "ahead") as ahead:
-        assert ahead is not None                        # (Linux, 2 cores: started)
-        written = write_figures(builders, tmp_path / "ahead", ahead=ahead, workers=1)
-    in_turn = write_figures(builders, tmp_path / "turn", workers=1)
-    assert list(written) == list(in_turn) == ["fig01_bsfc_map", "fig03_04_power_limits", "fig09_speed"]
-    for stem in written:
-        assert written[stem][0].read_bytes() == in_turn[stem][0].read_bytes()
 
-
-def run_builders_of(result):
+def refused_and_broken(conv):
+    """A batch of three: a skip, a figure that raises, and one after it."""
     from isasim.plots.sets import run_builders
-    return [b for b in run_builders(result) if b[0] == "fig09_speed"]
-
-
-def test_a_figure_that_fails_ahead_is_drawn_again_and_reported_by_the_job(tmp_path, conv):
-    """An error in the drawing-ahead process is not lost there: the job draws that figure (and the
-    ones after it) itself, so the error is raised where the user sees it; a skip keeps its note."""
-    from isasim.plots.sets import drawing_ahead, write_figures
-    calls = []
-
-    def broken():
-        calls.append(1)                                 # (in this process only: the child's list is its own)
-        raise RuntimeError("drawing bug")
 
     def refuse():
         raise ValueError("no data for it")
 
-    builders = [("refused", refuse), ("broken", broken)] + run_builders_of(conv)
-    notes = []
+    def broken():
+        raise RuntimeError("drawing bug")
+
+    return [("refused", refuse), ("broken", broken)] + [b for b in run_builders(conv) if b[0] == "fig09_speed"]
+
+
+def test_a_figure_that_fails_in_the_drawing_process_is_drawn_again_and_reported_by_the_job(tmp_path, conv):
+    """An error in the drawing process is not lost there: its batch is missing from the outcomes, so
+    the job draws that batch itself and the error is raised where the user sees it."""
+    from isasim.plots.drawing import drawing_process
+    from isasim.plots.sets import write_figures
+    builders = refused_and_broken(conv)
     with pytest.raises(RuntimeError, match="drawing bug"):
-        with drawing_ahead(builders, tmp_path) as ahead:
-            assert sorted(ahead.outcomes()) == ["refused"]   # drawn ahead: the skip only
-            write_figures(builders, tmp_path, log=notes.append, ahead=ahead, workers=1)
-    assert calls == [1] and notes == []                 # raised before the notes are given
+        with drawing_process(tmp_path, f"{__name__}:refused_and_broken", conv) as d:
+            d.draw("isasim.plots.sets:vehicle_builders", conv.vehicle, None)    # (after the error: not drawn)
+            drawn = d.outcomes()
+            assert drawn == {}
+            write_figures(builders, tmp_path, drawn=drawn, workers=1)
 
 
-def test_a_killed_drawing_ahead_leaves_its_figures_to_the_job(tmp_path, conv, isa):
-    """A drawing-ahead process that died (killed, out of memory) costs only time: the job draws all."""
-    from isasim.plots.sets import drawing_ahead, vehicle_builders, write_figures
-    builders = vehicle_builders(conv.vehicle, isa.vehicle)
-    with drawing_ahead(builders, tmp_path) as ahead:
-        ahead._proc.kill()
-        ahead._proc.join()
-        assert ahead.outcomes() == {}
-        written = write_figures(builders, tmp_path, ahead=ahead, workers=1)
+def test_a_killed_drawing_process_leaves_its_figures_to_the_job(tmp_path, conv, isa):
+    """A drawing process that died (killed, out of memory) costs only time: the job draws all."""
+    from isasim.plots.drawing import drawing_process
+    from isasim.plots.sets import vehicle_builders, write_figures
+    with drawing_process(tmp_path, "isasim.plots.sets:vehicle_builders", conv.vehicle, isa.vehicle) as d:
+        d._proc.kill()
+        d._proc.join()
+        d.draw("isasim.plots.sets:run_figure_builders", conv, isa)       # (to a dead process: no error)
+        assert d.outcomes() == {}
+    written = write_figures(vehicle_builders(conv.vehicle, isa.vehicle), tmp_path, drawn=d.outcomes(), workers=1)
     assert list(written) == ["fig01_bsfc_map", "fig03_04_power_limits"]
 
 
-def test_nothing_is_drawn_ahead_on_one_core(tmp_path, conv, monkeypatch):
-    import isasim.plots.sets as sets
-    monkeypatch.setattr(sets, "usable_cores", lambda: 1)
-    with sets.drawing_ahead(run_builders_of(conv), tmp_path) as ahead:
-        assert ahead is None
+def test_no_drawing_process_on_one_core(tmp_path, conv, monkeypatch):
+    import isasim.plots.drawing as drawing
+    monkeypatch.setattr(drawing, "usable_cores", lambda: 1)
+    with drawing.drawing_process(tmp_path, "isasim.plots.sets:vehicle_builders", conv.vehicle, None) as d:
+        assert d is None
     assert not list(tmp_path.iterdir())
+
+
+def test_the_jobs_process_needs_no_matplotlib_to_name_caption_and_report_figures():
+    """reproduce's own process imports neither matplotlib nor the figure modules: the drawing process
+    does (about 30 MiB of the job's peak RSS, issue 12)."""
+    import subprocess
+    import sys
+    code = ("import sys, isasim.reproduce, isasim.report, isasim.plots.drawing, isasim.plots.captions, isasim.plots\n"
+            "print(isasim.reproduce.output_names()[-1], 'matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["figures/table3_ablation.svg", "False"]
 
 
 def test_inefficient_time_is_the_maps_bsfc_at_each_sample(conv, isa):

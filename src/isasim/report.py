@@ -18,7 +18,7 @@ from pathlib import Path
 
 from . import __version__
 from .io import write_files
-from .plots.sets import CAPTIONS, OPTIMAL_CAPTIONS
+from .plots.captions import CAPTIONS, OPTIMAL_CAPTIONS
 from .reproduce import RUNS, table2_rows, table3_rows
 from .vehicle import HYBRID_SCHEMA, SCHEMA, source_files
 

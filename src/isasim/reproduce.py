@@ -112,7 +112,7 @@ def output_names(figures: bool = True, optimal: bool = False) -> list[str]:
     """Paths (relative to the output directory) of every file the job writes."""
     names = [SUMMARY_NAME] + [f"{RUNS_DIR}/{key}/{name}" for key, _, _ in RUNS for name in storage.FILES]
     if figures:
-        from .plots.sets import OPTIMAL_STEMS, REPRODUCE_STEMS, figure_files   # matplotlib only when drawing
+        from .plots.captions import OPTIMAL_STEMS, REPRODUCE_STEMS, figure_files
         stems = REPRODUCE_STEMS + (OPTIMAL_STEMS if optimal else ())
         names += [REPORT_NAME] + [f"{FIGURES_DIR}/{name}" for name in figure_files(stems)]
     return names
@@ -140,15 +140,22 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, figures: bool = True, opt
 
         def keep(key, result):
             """Write the run and book its summary as soon as it is done; a Table 3 run's series are then
-            dropped (only :data:`FIGURE_RUNS` are drawn): 4.4 MB each of the peak RSS (issue 12)."""
+            dropped (only :data:`FIGURE_RUNS` are drawn): 4.4 MB each of the peak RSS (issue 12).  The
+            figures' runs, once both are done, go to the drawing process."""
             nonlocal writing_s
             start = time.perf_counter()
             storage.write(result, tmp / RUNS_DIR / key)
             runs[key] = jsonable(result.summary())
             writing_s += time.perf_counter() - start
-            return result if key in FIGURE_RUNS else replace(result, series={})
+            if key not in FIGURE_RUNS:
+                return replace(result, series={})
+            figure_runs[key] = result
+            if drawing is not None and len(figure_runs) == len(FIGURE_RUNS):
+                drawing.draw("isasim.plots.sets:run_figure_builders", *(figure_runs[k] for k in FIGURE_RUNS))
+            return result
 
-        with _vehicle_figures_ahead(tmp / FIGURES_DIR, figures) as ahead:
+        figure_runs = {}
+        with _drawing_process(tmp / FIGURES_DIR, figures) as drawing:
             results = simulate_runs(log, on_result=keep)
             rate = results["isa"].meta.get("table3_rate")
             report = {"table2": table2(runs), "table3": table3(runs, rate), "paper": PAPER, "cycle": CYCLE,
@@ -161,20 +168,21 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, figures: bool = True, opt
                 report["optimal"] = jsonable(reproduce_section(results, load_cycle(CYCLE)))
                 log(f"{time.perf_counter() - start:.1f} s\n")
             if figures:
-                report.update(_draw(tmp, report, results, log, shown=out, ahead=ahead))
+                report.update(_draw(tmp, report, results, log, shown=out, drawing=drawing))
         write_files(tmp, {SUMMARY_NAME: report})
     return report
 
 
-def _vehicle_figures_ahead(figures_dir: Path, figures: bool):
-    """A block in which the figures of the vehicles alone (Figs. 1, 3 and 4) are drawn by a second
-    process while the runs go (:func:`isasim.plots.sets.drawing_ahead`); a block alone without
-    figures."""
+def _drawing_process(figures_dir: Path, figures: bool):
+    """A block in which a process of its own draws the figures (:mod:`isasim.plots.drawing`: this
+    process does not import matplotlib), starting with the vehicles' (Figs. 1, 3 and 4) while the
+    runs go; a block alone without figures (or where no such process can start: drawn here)."""
     if not figures:
         return contextlib.nullcontext()
-    from .plots.sets import drawing_ahead, vehicle_builders
+    from .plots.drawing import drawing_process
     vehicles = {key: _vehicle(spec) for key, spec, _ in RUNS if key in FIGURE_RUNS}
-    return drawing_ahead(vehicle_builders(vehicles["conventional"], vehicles["isa"]), figures_dir)
+    return drawing_process(figures_dir, "isasim.plots.sets:vehicle_builders", vehicles["conventional"],
+                           vehicles["isa"])
 
 
 def simulate_runs(log=None, hybrid_changes: dict | None = None, on_result=None) -> dict:
@@ -241,17 +249,28 @@ def _vehicle_label(spec) -> str:
     return spec if isinstance(spec, str) else f"{spec[0]} (modified)"
 
 
-def _draw(out: Path, report: dict, results: dict, log, shown=None, ahead=None) -> dict:
+def _draw(out: Path, report: dict, results: dict, log, shown=None, drawing=None) -> dict:
     """Draw the figures into ``out/figures`` and write ``out/report.html``; the report's figure keys.
 
-    ``shown``: the directory named in the log (``out`` is then its staging directory); ``ahead``:
-    the figures drawn while the runs went (:func:`_vehicle_figures_ahead`)."""
-    from .plots.sets import reproduce_builders, write_figures
+    ``shown``: the directory named in the log (``out`` is then its staging directory); ``drawing``:
+    the job's drawing process (:func:`_drawing_process`), which draws what it has not drawn yet;
+    what it could not draw (or all, without one) is drawn here."""
+    from .plots.captions import OPTIMAL_STEMS, REPRODUCE_STEMS
+    from .plots.drawing import written
     from .report import write_report                 # it imports this module
 
     start = time.perf_counter()
     log(f"figures -> {Path(shown or out) / FIGURES_DIR} ... ")
-    figures = write_figures(reproduce_builders(results, report), out / FIGURES_DIR, log=log, ahead=ahead)
+    stems = REPRODUCE_STEMS + (OPTIMAL_STEMS if report.get("optimal") else ())
+    drawn = {}
+    if drawing is not None:
+        drawing.draw("isasim.plots.sets:reproduce_builders", results, report)
+        drawn = drawing.outcomes()
+    if all(stem in drawn for stem in stems):
+        figures = written(stems, drawn, log)
+    else:
+        from .plots.sets import reproduce_builders, write_figures
+        figures = write_figures(reproduce_builders(results, report), out / FIGURES_DIR, log=log, drawn=drawn)
     path = write_report(out, report, results, figures)
     elapsed = time.perf_counter() - start
     log(f"{len(figures)} figures and {path.name}, {elapsed:.1f} s\n")

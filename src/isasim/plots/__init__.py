@@ -12,12 +12,30 @@ arrays plotted.  ``save_figure(fig, out_dir, stem)`` writes PNG and SVG.
 * :mod:`.operating_points`: ``fig13_14_operating_points(result)``
 * :mod:`.energy`: ``energy_flow(results)``, ``ablation_bars(report)``
 """
-from .energy import ablation_bars, energy_flow
-from .maps import INEFFICIENT_FACTOR, fig1_bsfc_map, fig3_4_power_limits
-from .operating_points import fig13_14_operating_points
-from .sets import CAPTIONS, REPRODUCE_STEMS, save_figure
-from .traces import fig9_speed, fig10_power, fig11_engine_isa, fig12_regen_zoom, fig15_fuel_soc, regen_window
+import importlib
+
+#: Each public name -> the submodule that defines it: imported on first use (PEP 562), so that
+#: ``isasim.plots.captions`` (and :mod:`.drawing`) can be read without importing matplotlib.
+_WHERE = {
+    "ablation_bars": "energy", "energy_flow": "energy",
+    "fig1_bsfc_map": "maps", "fig3_4_power_limits": "maps",
+    "fig13_14_operating_points": "operating_points",
+    "save_figure": "sets",
+    "fig9_speed": "traces", "fig10_power": "traces", "fig11_engine_isa": "traces", "fig12_regen_zoom": "traces",
+    "fig15_fuel_soc": "traces", "regen_window": "traces",
+    "CAPTIONS": "captions", "REPRODUCE_STEMS": "captions", "INEFFICIENT_FACTOR": "captions",
+}
 
 __all__ = ["fig1_bsfc_map", "fig3_4_power_limits", "fig9_speed", "fig10_power", "fig11_engine_isa",
            "fig12_regen_zoom", "fig13_14_operating_points", "fig15_fuel_soc", "energy_flow", "ablation_bars",
            "save_figure", "regen_window", "CAPTIONS", "REPRODUCE_STEMS", "INEFFICIENT_FACTOR"]
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module 'isasim.plots' has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -16,9 +16,7 @@ from ..components.engine import bsfc_g_kWh
 from ..maps import bsfc_grid
 from ..units import RPM_TO_RAD_S
 from ._common import keep, new_figure
-
-#: The "inefficient region" of Fig. 1: BSFC above this factor times the map's minimum.
-INEFFICIENT_FACTOR = 1.3
+from .captions import INEFFICIENT_FACTOR   # (the "inefficient region" of Fig. 1)
 
 
 def bsfc_levels(b_min: float) -> np.ndarray:

@@ -9,9 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._common import COLOURS, LABELS, MPH, RPM, is_hybrid, keep, new_figure, pairs, run_label, sample_dt, series
-
-#: Padding [s] around the braking stretch of Fig. 12.
-REGEN_PAD_S = 5.0
+from .captions import REGEN_PAD_S          # (the padding [s] around the braking stretch of Fig. 12)
 
 
 def _time(result):

@@ -135,8 +135,8 @@ def decide_ecms(sp, comp, x, state):
     """ECMS / A-ECMS (module docstring)."""
     s = equivalence_factor(sp, x, state)
     low, high = window_edges(sp, x.soc, state)
-    t_sustain = load_torque(comp, x, sp.sustain_factor) if low else 0.0
-    handled, t_isa, on, mode = stop_start_and_braking(sp, comp, x, low, high, t_sustain)
+    t_sustain = load_torque(comp.isa, x, sp.sustain_factor) if low else 0.0
+    handled, t_isa, on, mode = stop_start_and_braking(sp, comp.engine, x, low, high, t_sustain)
     if handled:
         return t_isa, on, mode
     t_best = 0.0

@@ -93,11 +93,10 @@ MODE_ALTERNATOR = 7      # alternator mode: the ISA carries the electrical load 
 
 
 @jit
-def load_torque(comp, x, factor):
+def load_torque(pi, x, factor):
     """Generator torque magnitude [N*m] on the crank whose electrical output is ``factor`` x the
-    electrical load (``omega |T| eta = factor P_elec``, eq. 6), inside the generator limit; 0 with
-    the engine stopped."""
-    pi = comp.isa                 # (comp before the branch: numba's reference counts, see isasim/_jit.py)
+    electrical load (``omega |T| eta = factor P_elec``, eq. 6), inside the generator limit of the
+    ISA ``pi`` (its record); 0 with the engine stopped."""
     if x.engine_speed_rad_s <= 1.0 or x.electrical_load_W <= 0.0:
         return 0.0
     t = generator_torque_limit(pi, x.isa_speed_rad_s, factor * x.electrical_load_W) * pi.ratio
@@ -105,18 +104,18 @@ def load_torque(comp, x, factor):
 
 
 @jit
-def sustain_torque(sp, comp, x):
+def sustain_torque(sp, pi, x):
     """Generator torque magnitude [N*m] of the sustain charge (the caller applies it at the
     window's floor): ``sustain_factor`` x the electrical load, or in alternator mode the
     alternator's own torque (it never shifts load)."""
     factor = sp.alternator_load_factor if sp.load_point == 0.0 else sp.sustain_factor
-    return load_torque(comp, x, factor)          # (= alternator_torque in alternator mode)
+    return load_torque(pi, x, factor)            # (= alternator_torque in alternator mode)
 
 
 @jit
-def alternator_torque(sp, comp, x):
+def alternator_torque(sp, pi, x):
     """Alternator mode's generator torque magnitude [N*m]: ``alternator_load_factor`` x the load."""
-    return load_torque(comp, x, sp.alternator_load_factor)
+    return load_torque(pi, x, sp.alternator_load_factor)
 
 
 @jit
@@ -140,27 +139,33 @@ def window_edges(sp, soc, state):
 @jit
 def decide_paper(sp, comp, x, state):
     """The paper's rule (module docstring); in alternator mode the ISA's generator torque is never
-    less than the alternator's while the engine runs."""
+    less than the alternator's while the engine runs.
+
+    Its helpers take the engine's and the ISA's records, not ``comp``: numba counts the references
+    of every array of a record a function receives (``comp`` holds 13), at each decision; about
+    1 % of the hybrid's loop (issue 12)."""
+    ep, pi = comp.engine, comp.isa
     low, high = window_edges(sp, x.soc, state)
-    t_isa, on, mode = decide_rule(sp, comp, x, low, high)
+    t_isa, on, mode = decide_rule(sp, ep, pi, x, low, high)
     if sp.load_point == 0.0 and on and x.engine_running:
-        t_alt = alternator_torque(sp, comp, x)
+        t_alt = alternator_torque(sp, pi, x)
         if t_isa > -t_alt or mode == 5:       # (the sustain charge is the alternator's torque here)
             return -t_alt, on, MODE_ALTERNATOR
     return t_isa, on, mode
 
 
 @jit
-def stop_start_and_braking(sp, comp, x, low, high, t_sustain):
+def stop_start_and_braking(sp, ep, x, low, high, t_sustain):
     """The paper's engine shut-off / restart and braking (regeneration) rules, shared by every
-    strategy that keeps them (module docstring): ``(handled, t_isa, engine_on, mode)``.
+    strategy that keeps them (module docstring): ``(handled, t_isa, engine_on, mode)``; ``ep`` is
+    the engine's record.
 
     ``handled`` False means the instant is traction with the engine running: the caller
     chooses the ISA torque.  ``sp`` needs ``shutoff``, ``regen``, ``soc_min``,
     ``shutoff_soc_margin``, ``decision_period_s``, ``regen_min_speed_m_s``; ``low`` /
     ``high`` are the window edges (:func:`window_edges`), ``t_sustain`` the sustain-charge
     generator torque magnitude [N*m] (0 unless ``low``)."""
-    idle, inertia = comp.engine.idle_speed_rad_s, comp.engine.inertia_kgm2     # (comp first: see isasim/_jit.py)
+    idle, inertia = ep.idle_speed_rad_s, ep.inertia_kgm2     # (fields first: see isasim/_jit.py)
     soc = x.soc
     t_gen_max = x.generator_torque_max_Nm
     # --- engine shut-off and restart
@@ -190,17 +195,16 @@ def stop_start_and_braking(sp, comp, x, low, high, t_sustain):
 
 
 @jit
-def decide_rule(sp, comp, x, low, high):
-    t_sustain = sustain_torque(sp, comp, x) if low else 0.0
+def decide_rule(sp, ep, pi, x, low, high):
+    t_sustain = sustain_torque(sp, pi, x) if low else 0.0
     t_gen_max = x.generator_torque_max_Nm
-    handled, t_isa, on, mode = stop_start_and_braking(sp, comp, x, low, high, t_sustain)
+    handled, t_isa, on, mode = stop_start_and_braking(sp, ep, x, low, high, t_sustain)
     if handled:
         return t_isa, on, mode
     # --- traction: the payoff matrix (one engine strategy x five ISA strategies)
     t_driver = x.driver_torque_Nm
     t_full = x.full_load_torque_Nm
     w_e = x.engine_speed_rad_s
-    ep = comp.engine
     t_mot = 0.0 if low else x.motor_torque_max_Nm
     t_gen = 0.0 if high else t_gen_max
     best_mode = 0

@@ -52,8 +52,8 @@ def decide_rule_based(sp, comp, x, state):
         state[2] = 0.0
     charging = state[2] != 0.0
     low, high = window_edges(sp, x.soc, state)
-    t_sustain = load_torque(comp, x, sp.sustain_factor) if low else 0.0
-    handled, t_isa, on, mode = stop_start_and_braking(sp, comp, x, low, high, t_sustain)
+    t_sustain = load_torque(comp.isa, x, sp.sustain_factor) if low else 0.0
+    handled, t_isa, on, mode = stop_start_and_braking(sp, comp.engine, x, low, high, t_sustain)
     if handled:
         return t_isa, on, mode
     t_drv = x.driver_torque_Nm

@@ -1,0 +1,53 @@
+"""The figures' names and captions (the HTML report's), and the constants they quote: no matplotlib,
+so that a job's own process can name and caption figures that other processes draw
+(:mod:`isasim.plots.drawing`)."""
+
+#: The "inefficient region" of Fig. 1: BSFC above this factor times the map's minimum.
+INEFFICIENT_FACTOR = 1.3
+#: Padding [s] around the braking stretch of Fig. 12.
+REGEN_PAD_S = 5.0
+
+#: Figure file stem -> caption (used by the HTML report).
+CAPTIONS = {
+    "fig01_bsfc_map": "Paper Fig. 1: brake specific fuel consumption of the engine model (the ADVISOR "
+                      "FC_CI119 map scaled at equal load fraction to the paper's full-load curve, its own "
+                      "Willans line at light load; docs/MODEL.md), with the governed full-load "
+                      f"curve; hatched: the inefficient region, BSFC above {INEFFICIENT_FACTOR:g} x the map minimum.",
+    "fig03_04_power_limits": "Paper Figs. 3 and 4: charge and discharge power limits of one 12 Ah VRLA module "
+                             "at rest vs SOC (ADVISOR ESS_PB12 data, voltage-limit rule); shaded: the power "
+                             "management's SOC window.",
+    "fig09_speed": "Paper Fig. 9: the schedule and the simulated vehicle speed of each powertrain.",
+    "fig10_power": "Paper Fig. 10: the driver's power request, the engine power and the ISA power at the "
+                   "crankshaft (ISA positive as a motor, negative as a generator).",
+    "fig11_engine_isa": "Paper Fig. 11: (a) engine speed (the hybrid's engine stops at rest), (b) engine "
+                        "torque of both powertrains, (c) ISA torque, (d) battery SOC.",
+    "fig12_regen_zoom": "Paper Fig. 12: one braking event: the braking stretch with the most regenerative "
+                        f"ISA energy (brake pressed, ISA generating), padded by {REGEN_PAD_S:g} s.",
+    "fig13_operating_points_conventional": "Paper Fig. 13: engine operating points of the conventional "
+                                           "truck: time spent per 50 rpm x 20 N·m cell over the BSFC contours.",
+    "fig14_operating_points_isa": "Paper Fig. 14: engine operating points of the ISA hybrid (engine-off "
+                                  "time at 0 rpm), same cells and contours as Fig. 13.",
+    "fig15_fuel_soc": "Paper Fig. 15: cumulative fuel (trapezoid of the 10 Hz samples of the fuel rate; the "
+                      "legend also gives the run's exact total, which Table 2 quotes) and the hybrid's SOC; the "
+                      "hybrid run is charge-balanced (final SOC = initial SOC).",
+    "energy_flow": "Where the fuel energy goes: the terms of each run's energy audit (they add up to the "
+                   "fuel energy, marked by the black tick, to the audit residual).  Not a figure of the paper.",
+    "table3_ablation": "Table 3 as bars: the share of the fuel saving attributed to each function of the "
+                       "power management, isasim beside the paper, and the absolute contributions.",
+}
+
+#: Every figure of the reproduce job, in report order.
+REPRODUCE_STEMS = tuple(CAPTIONS)
+#: The figure of ``isasim reproduce --optimal`` (drawn in the report's section "How far from the optimum").
+OPTIMAL_CAPTIONS = {
+    "fig_optimal_soc_isa": "The dynamic-programming optimum (quasi-static model along the hybrid's forward "
+                           "trace, charge-sustaining) against the paper's strategy (the charge-balanced forward "
+                           "run): SOC (top) and ISA crank torque (bottom; the strategy's as its mean over each "
+                           "1 s step of the DP).",
+}
+OPTIMAL_STEMS = tuple(OPTIMAL_CAPTIONS)
+
+
+def figure_files(stems) -> list[str]:
+    """File names (PNG and SVG) of the figure stems."""
+    return [f"{stem}{ext}" for stem in stems for ext in (".png", ".svg")]

@@ -1,0 +1,163 @@
+"""A job's figures drawn by a process of their own while the job goes on (``isasim reproduce``, issue 12).
+
+The job forks one drawing process at its start, before numba loads a kernel. That process
+imports matplotlib, draws the figures whose data exist at the start (the vehicles' maps),
+then each batch the job sends it as its data appear (the runs' figures once their runs are
+done), each batch by two processes it forks in turn (:func:`isasim.plots.sets.write_figures`),
+and at the end gives the job what it drew.  So:
+
+* the job's own process never imports matplotlib (about 30 MiB of its peak RSS), and the
+  drawing processes inherit it from the drawing process, imported once;
+* the drawing uses the second core while the job runs its simulations one at a time.
+
+A batch is ``(factory, args)``: the name ``"module:function"`` of a function that returns
+``[(stem, builder)]`` (for instance :func:`isasim.plots.sets.run_figure_builders`), resolved
+in the drawing process (the job does not import it), and its arguments, pickled into a
+private temporary file (a message on the pipe stays small, so that sending never waits for
+the drawing).  A figure that is already drawn is not drawn again.
+
+What the job gets (:meth:`Drawing.outcomes`) is stem -> ``(paths, note)`` as
+:func:`isasim.plots.sets.write_figures` gives.  A figure that raised in the drawing process
+(other than a skip, ``ValueError``) ends the drawing there: the figures of its batch and of
+the batches after it are missing from the outcomes, so the job draws them itself and reports
+the error as it would have without this process; a drawing process that died (killed, out of memory) costs only
+that time.  Nothing is started where a fork is not safe or one core is usable
+(:func:`drawing_process` yields None): the job draws everything itself, as before.
+"""
+from __future__ import annotations
+
+import contextlib
+import importlib
+import multiprocessing as mp
+import os
+import pickle
+import shutil
+import signal
+import tempfile
+from pathlib import Path
+
+from ..interrupts import on_interrupt
+from ..simulation.warm import end_with, forks_safely, usable_cores
+
+
+@contextlib.contextmanager
+def drawing_process(out_dir, factory: str, *args):
+    """A block during which a forked process draws into ``out_dir``: first the builders
+    ``factory(*args)`` gives, then each batch sent with :meth:`Drawing.draw`.  Yields a
+    :class:`Drawing`, or None where nothing was started (one usable core, no safe fork:
+    :func:`~isasim.simulation.warm.forks_safely`, or the fork refused).  The process is killed
+    if the block raises or at a Ctrl-C, and ends with this process (``PR_SET_PDEATHSIG``)."""
+    if usable_cores() < 2 or not forks_safely():
+        yield None
+        return
+    ctx = mp.get_context("fork")
+    here, there = ctx.Pipe(duplex=True)
+    spool = tempfile.mkdtemp(prefix="isasim-drawing-")
+    proc = ctx.Process(target=_serve, args=(there, str(out_dir), spool, (factory, args), os.getpid()),
+                       name="isasim-draw")      # (not a daemon: it forks the drawing processes)
+    try:
+        proc.start()
+    except OSError:                        # fork refused (a process limit, strict overcommit): drawn here
+        proc = None
+    there.close()                          # (the child's copy stays open: its end is this one's EOF)
+    if proc is None:
+        here.close()
+        shutil.rmtree(spool, ignore_errors=True)
+        yield None
+        return
+    drawing = Drawing(proc, here, spool)
+
+    def end():
+        if proc.is_alive():
+            proc.kill()
+
+    def end_at_interrupt():                # (the command line's Ctrl-C ends the process without finally blocks)
+        end()
+        shutil.rmtree(spool, ignore_errors=True)
+
+    try:
+        with on_interrupt(end_at_interrupt):
+            yield drawing
+    except BaseException:
+        end()
+        raise
+    finally:
+        drawing.outcomes()                 # (at once after a kill: its pipe is closed)
+        here.close()
+        shutil.rmtree(spool, ignore_errors=True)
+
+
+class Drawing:
+    """The job's side of a :func:`drawing_process`."""
+
+    def __init__(self, proc, conn, spool):
+        self._proc, self._conn, self._spool, self._outcomes, self._sent = proc, conn, spool, None, 0
+
+    def draw(self, factory: str, *args) -> None:
+        """Have the process draw the builders ``factory(*args)`` gives (but those already drawn)."""
+        if self._outcomes is not None:
+            raise RuntimeError("the drawing has ended")
+        self._sent += 1
+        path = os.path.join(self._spool, f"batch-{self._sent}.pickle")
+        with open(path, "wb") as fh:
+            pickle.dump(args, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        with contextlib.suppress(OSError):          # (a process that died: its figures are drawn by the job)
+            self._conn.send((factory, path))
+
+    def outcomes(self) -> dict:
+        """stem -> ``(paths, note)`` of every figure drawn, in the order drawn; ends the drawing (no
+        more batches) and waits for it.  Missing: the figures it could not draw (the module's docstring)."""
+        if self._outcomes is None:
+            try:
+                self._conn.send(None)
+                self._outcomes = dict(self._conn.recv())
+            except (EOFError, OSError):
+                self._outcomes = {}
+            self._proc.join()
+        return dict(self._outcomes)
+
+
+def written(stems, outcomes, log=None) -> dict:
+    """stem -> ``[png, svg]`` paths of each of ``stems`` drawn in ``outcomes`` (stem -> ``(paths, note)``),
+    in the order of ``stems``; the note of each figure skipped goes to ``log``."""
+    out = {}
+    for stem in stems:
+        paths, note = outcomes[stem]
+        if paths is None:
+            if log:
+                log(note)
+        else:
+            out[stem] = [Path(p) for p in paths]
+    return out
+
+
+def _serve(conn, out_dir, spool, first, parent):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)      # the job handles Ctrl-C and ends this process
+    end_with(parent)
+    from .sets import _draw_all
+    done = {}
+    batch, workers = first, 1                         # (the first batch in turn: the job is loading its kernel)
+    try:
+        while batch is not None:
+            factory, args = batch
+            if isinstance(args, str):                  # a batch's arguments, pickled into the spool
+                with open(args, "rb") as fh:
+                    args = pickle.load(fh)
+            module, name = factory.split(":")
+            builders = [(stem, build) for stem, build in getattr(importlib.import_module(module), name)(*args)
+                        if stem not in done]
+            done.update(zip((stem for stem, _ in builders), _draw_all(builders, out_dir, workers)))
+            del builders, args
+            batch, workers = conn.recv(), None
+    except Exception:                                 # noqa: BLE001 - drawn again, and reported, by the job
+        pass
+    with contextlib.suppress(OSError):
+        if batch is not None:                         # (stopped by an error: wait for the job's end)
+            with contextlib.suppress(EOFError):
+                while conn.recv() is not None:
+                    pass
+        conn.send(list(done.items()))
+    conn.close()
+
+
+__all__ = ["drawing_process", "Drawing", "written"]

@@ -72,17 +72,6 @@ def shift_decision(p, gear, speed_m_s, accel, time_in_gear):
     if gear > 1 and speed_m_s < v_dn:
         return gear - 1
     return gear
-    if gear < n:
-        k = gear - 1
-        v_up = up_light[k] + accel * (up_full[k] - up_light[k])
-        if speed_m_s > v_up:
-            return gear + 1
-    if gear > 1:
-        k = gear - 2
-        v_dn = dn_light[k] + accel * (dn_full[k] - dn_light[k])
-        if speed_m_s < v_dn:
-            return gear - 1
-    return gear
 
 
 @jit

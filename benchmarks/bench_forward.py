@@ -62,47 +62,44 @@ def reproduce_time(cache=None):
         return time.perf_counter() - t0
 
 
-MEMORY = """
-import os, resource, tempfile, threading, time
-from isasim.reproduce import reproduce
-peak, done = {}, []
-
-def rss(pid):
+def _proc_kib(pid, path, key):
+    """The ``key`` line of ``/proc/<pid>/<path>`` [KiB] (0 once the process is gone)."""
     try:
-        with open(f"/proc/{pid}/status") as fh:
-            return next(int(line.split()[1]) for line in fh if line.startswith("VmRSS"))
-    except (OSError, StopIteration):
+        with open(f"/proc/{pid}/{path}") as fh:
+            return next((int(line.split()[1]) for line in fh if line.startswith(key)), 0)
+    except (OSError, ValueError):
         return 0
 
-def poll():                          # the drawing processes' own peak (Linux; /proc)
-    while not done:
-        try:
-            with open(f"/proc/{os.getpid()}/task/{os.getpid()}/children") as fh:
-                kids = fh.read().split()
-        except OSError:
-            kids = []
-        for pid in kids:
-            peak[pid] = max(peak.get(pid, 0), rss(pid))
-        time.sleep(0.01)
 
-watcher = threading.Thread(target=poll, daemon=True)
-watcher.start()
-with tempfile.TemporaryDirectory() as out:
-    reproduce(out, force=True, log=lambda text: None)
-done.append(1)
-watcher.join()
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, max(peak.values(), default=0))
-"""
+def _descendants(pid):
+    """The process ids under ``pid`` (Linux: /proc/<pid>/task/<pid>/children, recursively)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            kids = [int(k) for k in fh.read().split()]
+    except OSError:
+        return []
+    return kids + [d for k in kids for d in _descendants(k)]
 
 
 def reproduce_memory():
-    """``(own, child)`` peak RSS [MiB] of `isasim reproduce` (warm cache) in a fresh process: its own,
-    and the largest of the processes it starts (the figures' drawing), sampled every 10 ms from
-    /proc (0 where there is none; ``RUSAGE_CHILDREN`` would report a forked child's inherited
-    high-water mark, the parent's RSS at the fork, not its own)."""
-    out = subprocess.run([sys.executable, "-c", MEMORY], capture_output=True, text=True, check=True)
-    own, child = (int(v) / 1024 for v in out.stdout.split())
-    return own, child
+    """``(own, largest, tree)`` [MiB] of `isasim reproduce` run as the command (a fresh process, warm
+    cache), sampled every 20 ms from /proc: its own peak RSS (VmHWM), the largest peak RSS of the
+    processes it starts (the drawing process and the two it forks for each batch; their VmRSS: a
+    forked process's VmHWM starts at its parent's RSS at the fork), and the peak of the whole
+    tree's proportional set size (PSS: each shared page counted once across the processes)."""
+    with tempfile.TemporaryDirectory() as out:
+        job = subprocess.Popen([sys.executable, "-m", "isasim", "reproduce", "--out", out, "--force"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        own = largest = tree = 0
+        while job.poll() is None:
+            own = max(own, _proc_kib(job.pid, "status", "VmHWM"))
+            kids = _descendants(job.pid)
+            largest = max([largest] + [_proc_kib(k, "status", "VmRSS") for k in kids])
+            tree = max(tree, sum(_proc_kib(p, "smaps_rollup", "Pss:") for p in [job.pid] + kids))
+            time.sleep(0.02)
+    if job.returncode:
+        raise RuntimeError(f"isasim reproduce exited with {job.returncode}")
+    return own / 1024, largest / 1024, tree / 1024
 
 
 #: Real-time factor targets of issue 12 (median of >= 9 warm runs, one core).
@@ -156,9 +153,9 @@ def main():
         bench(vehicle, args.cycle, args.runs)
     if not args.no_reproduce:
         print(f"isasim reproduce, fresh process, warm cache : {reproduce_time():6.1f} s  (target <= 5 s)")
-        own, child = reproduce_memory()
-        print(f"isasim reproduce, peak RSS   : {own:8.1f} MiB  (its own process; the largest it starts: {child:.1f} MiB; "
-              "target <= 250 MiB)")
+        own, child, tree = reproduce_memory()
+        print(f"isasim reproduce, peak RSS   : {own:8.1f} MiB  (its own process; target <= 250 MiB; the largest it "
+              f"starts: {child:.1f} MiB; all its processes, PSS: {tree:.1f} MiB)")
         with tempfile.TemporaryDirectory() as cache:
             print(f"isasim reproduce, fresh process, empty cache: {reproduce_time(cache):6.1f} s  (target <= 15 s)")
 

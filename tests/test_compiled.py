@@ -51,6 +51,28 @@ def test_load_compiles_the_python_copy_once():
     assert _jit.load(_square, (2.0,)) == (0.0, "in memory")
 
 
+@jit(cache=False, entry=True)
+def _first(a):
+    return a[0]
+
+
+def test_load_remembers_the_types_it_made_ready_and_no_others(monkeypatch):
+    """A second load with arguments of the same types is answered from numba's fingerprint of them,
+    without numba.typeof (0.5 ms of a run's set-up); arguments of another type (a read-only array, a
+    schedule's) are typed and compiled, not taken for the first."""
+    import numba
+    writable = np.array([1.0, 2.0])
+    read_only = writable.copy()
+    read_only.flags.writeable = False
+    assert _jit.load(_first, (writable,))[1] == "compiled"
+    real_typeof = numba.typeof
+    monkeypatch.setattr(numba, "typeof", lambda *a: pytest.fail("typeof called for a type made ready"))
+    assert _jit.load(_first, (np.array([5.0, 6.0, 7.0]),)) == (0.0, "in memory")
+    monkeypatch.setattr(numba, "typeof", real_typeof)
+    assert _jit.load(_first, (read_only,))[1] == "compiled"
+    assert len(_first.signatures) == 2 and _first(read_only) == 1.0
+
+
 @jit(cache=False)
 def _cube(x):
     return x * _square(x)

@@ -54,6 +54,7 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
 import functools
 import os
 import threading
+import weakref
 
 #: Per thread: how deep inside :func:`plain` calls this thread is (compiled functions then run as Python).
 _PLAIN = threading.local()
@@ -250,11 +251,34 @@ def load(dispatcher, args) -> tuple[float, str]:
         return 0.0, "in memory"
     if isinstance(dispatcher, Compiled):
         dispatcher = dispatcher.python
+    key = _fingerprint(args)
+    ready = _READY.setdefault(dispatcher, set())
+    if key is not None and key in ready:
+        return 0.0, "in memory"
     sig = tuple(numba.typeof(a) for a in args)
     if any(tuple(s) == sig for s in dispatcher.signatures):
-        return 0.0, "in memory"
-    hits = sum(dispatcher.stats.cache_hits.values())
-    start = time.perf_counter()
-    dispatcher.compile(sig)
-    elapsed = time.perf_counter() - start
-    return elapsed, "cache" if sum(dispatcher.stats.cache_hits.values()) > hits else "compiled"
+        how, elapsed = "in memory", 0.0
+    else:
+        hits = sum(dispatcher.stats.cache_hits.values())
+        start = time.perf_counter()
+        dispatcher.compile(sig)
+        elapsed = time.perf_counter() - start
+        how = "cache" if sum(dispatcher.stats.cache_hits.values()) > hits else "compiled"
+    if key is not None:
+        ready.add(key)
+    return elapsed, how
+
+
+#: dispatcher -> the fingerprints of the argument types :func:`load` has made it ready for.
+_READY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _fingerprint(args):
+    """numba's own fingerprint of the arguments' types (what its dispatcher keys its type cache on: the
+    record classes, dtypes, dimensions, layouts and read-only flags), about 20 us against 0.5 ms for
+    ``numba.typeof`` of a run's arguments; None where numba cannot take one (then ``typeof``)."""
+    try:
+        from numba._dispatcher import compute_fingerprint
+        return compute_fingerprint(tuple(args))
+    except Exception:                      # noqa: BLE001 - numba's internals changed, or a value it cannot key
+        return None

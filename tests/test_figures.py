@@ -341,6 +341,103 @@ def test_figures_drawn_in_parallel_are_those_drawn_in_turn(tmp_path, conv):
     assert notes[1] == notes[2] == ["figure refused skipped: no data for it\n"]
 
 
+def test_the_drawing_process_draws_what_the_job_draws_in_turn(tmp_path, conv, isa):
+    """A drawing process (isasim.plots.drawing) draws its first builders, then each batch the job
+    sends (by name and pickled arguments), each figure once: the same PNG bytes as drawn in turn."""
+    from isasim.plots.drawing import drawing_process
+    from isasim.plots.sets import run_figure_builders, vehicle_builders, write_figures
+    with drawing_process(tmp_path / "p", "isasim.plots.sets:vehicle_builders", conv.vehicle, isa.vehicle) as d:
+        assert d is not None                            # (Linux, 2 cores: started)
+        d.draw("isasim.plots.sets:run_figure_builders", conv, isa)
+        d.draw("isasim.plots.sets:vehicle_builders", conv.vehicle, isa.vehicle)     # already drawn: not again
+        drawn = d.outcomes()
+    builders = vehicle_builders(conv.vehicle, isa.vehicle) + run_figure_builders(conv, isa)
+    assert list(drawn) == [stem for stem, _ in builders]
+    in_turn = write_figures(builders, tmp_path / "t", workers=1)
+    got = write_figures(builders, tmp_path / "unused", drawn=drawn)
+    assert list(got) == list(in_turn)
+    for stem in in_turn:
+        assert got[stem][0].read_bytes() == in_turn[stem][0].read_bytes()
+    assert not (tmp_path / "unused").exists()           # (nothing left to draw)
+
+
+def refused_and_broken(conv):
+    """A batch of three: a skip, a figure that raises, and one after it."""
+    from isasim.plots.sets import run_builders
+
+    def refuse():
+        raise ValueError("no data for it")
+
+    def broken():
+        raise RuntimeError("drawing bug")
+
+    return [("refused", refuse), ("broken", broken)] + [b for b in run_builders(conv) if b[0] == "fig09_speed"]
+
+
+def test_a_figure_that_fails_in_the_drawing_process_is_drawn_again_and_reported_by_the_job(tmp_path, conv):
+    """An error in the drawing process is not lost there: its batch is missing from the outcomes, so
+    the job draws that batch itself and the error is raised where the user sees it."""
+    from isasim.plots.drawing import drawing_process
+    from isasim.plots.sets import write_figures
+    builders = refused_and_broken(conv)
+    with pytest.raises(RuntimeError, match="drawing bug"):
+        with drawing_process(tmp_path, f"{__name__}:refused_and_broken", conv) as d:
+            d.draw("isasim.plots.sets:vehicle_builders", conv.vehicle, None)    # (after the error: not drawn)
+            drawn = d.outcomes()
+            assert drawn == {}
+            write_figures(builders, tmp_path, drawn=drawn, workers=1)
+
+
+def test_a_killed_drawing_process_leaves_its_figures_to_the_job(tmp_path, conv, isa):
+    """A drawing process that died (killed, out of memory) costs only time: the job draws all."""
+    from isasim.plots.drawing import drawing_process
+    from isasim.plots.sets import vehicle_builders, write_figures
+    with drawing_process(tmp_path, "isasim.plots.sets:vehicle_builders", conv.vehicle, isa.vehicle) as d:
+        d._proc.kill()
+        d._proc.join()
+        d.draw("isasim.plots.sets:run_figure_builders", conv, isa)       # (to a dead process: no error)
+        assert d.outcomes() == {}
+    written = write_figures(vehicle_builders(conv.vehicle, isa.vehicle), tmp_path, drawn=d.outcomes(), workers=1)
+    assert list(written) == ["fig01_bsfc_map", "fig03_04_power_limits"]
+
+
+def test_no_drawing_process_on_one_core(tmp_path, conv, monkeypatch):
+    import isasim.plots.drawing as drawing
+    monkeypatch.setattr(drawing, "usable_cores", lambda: 1)
+    with drawing.drawing_process(tmp_path, "isasim.plots.sets:vehicle_builders", conv.vehicle, None) as d:
+        assert d is None
+    assert not list(tmp_path.iterdir())
+
+
+def test_the_jobs_process_needs_no_matplotlib_to_name_caption_and_report_figures():
+    """reproduce's own process imports neither matplotlib nor the figure modules: the drawing process
+    does (about 30 MiB of the job's peak RSS, issue 12)."""
+    import subprocess
+    import sys
+    code = ("import sys, isasim.reproduce, isasim.report, isasim.plots.drawing, isasim.plots.captions, isasim.plots\n"
+            "print(isasim.reproduce.output_names()[-1], 'matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["figures/table3_ablation.svg", "False"]
+
+
+def test_inefficient_time_is_the_maps_bsfc_at_each_sample(conv, isa):
+    """Figs. 13-14's inefficient time takes each sample's BSFC as n_cyl m_f / (4 pi T) (the fuel per
+    cycle over the brake work per cycle); that is the map's BSFC at the sample's speed and torque
+    (bsfc_g_kWh, which inverts the torque table), sample by sample."""
+    from isasim.components.engine import FOUR_PI
+    from isasim.plots.operating_points import inefficient_time_s
+    from isasim.plots._common import sample_dt, series
+    for r in (conv, isa):
+        e = r.vehicle.engine
+        w, tq = series(r, "engine_speed_rad_s"), series(r, "engine_torque_Nm")
+        on = (w > 1.0) & (tq > 0.0)
+        from_cycle = e.n_cyl * series(r, "fuel_per_cycle_mg")[on] * 1e-6 / (FOUR_PI * tq[on]) * 3.6e9
+        from_map = np.array([bsfc_g_kWh(e, float(a), float(b)) for a, b in zip(w[on], tq[on])])
+        np.testing.assert_allclose(from_cycle, from_map, rtol=1e-9)
+        threshold = float(np.median(from_map))
+        assert inefficient_time_s(r, e, threshold) == pytest.approx(np.sum(from_map > threshold) * sample_dt(r))
+
+
 # ------------------------------------------------------------------ saved runs and the command line
 def test_saved_run_round_trip(tmp_path, isa):
     """A saved run directory reads back into the Result's arrays, audit and figures."""

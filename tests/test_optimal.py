@@ -297,3 +297,30 @@ def test_grid_holds_any_initial_soc(hyb, soc0):
     assert hyb.battery.soc_min - 1e-12 <= lo and hi <= hyb.battery.soc_max + 1e-12
     assert abs((soc0 - lo) / res.grid["soc_step"] - round((soc0 - lo) / res.grid["soc_step"])) < 1e-6
     assert res.soc_final >= soc0 - 1e-4
+
+
+def test_reproduce_optimal_section_leaves_matplotlib_unimported():
+    """``isasim reproduce --optimal``'s own process draws no figure (plots/drawing.py does): its
+    section (the DP, its replay, the trajectory kept for the figure) imports no matplotlib.  The DP
+    and the runs are stubbed: only the section's own imports are at stake."""
+    import subprocess
+    import sys
+    code = """
+import sys
+from types import SimpleNamespace as NS
+import numpy as np
+import isasim.optimal.compare as c
+opt = NS(fuel_kg=3.0, soc_initial=0.6, soc_final=0.6, grid={"dt_s": 1.0}, wall_time_s=0.1,
+         soc=np.array([0.6, 0.6]), isa_torque_Nm=np.array([0.0]))
+c.dp_m.solve = lambda *a, **k: opt
+c.stored_energy_J = lambda *a: 0.0
+c.forward_trace = lambda run: None
+c.simulate = lambda *a, **k: NS(fuel_kg=3.2)
+c.replay = lambda *a, **k: NS(fuel_kg=3.05, final_state={"soc": 0.6}, meta={"wall_time_s": 0.1})
+isa = NS(vehicle=NS(battery=None), initial_state={"soc": 0.6}, meta={"table3_rate": {"rate_kg_J": 0.0}},
+         fuel_kg=3.1, final_state={"soc": 0.6})
+rows = c.reproduce_section({"isa": isa, "conventional": NS(vehicle=None, fuel_kg=3.3)}, None)
+print(rows["trajectory"]["soc"], "matplotlib" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[-1] == "False"

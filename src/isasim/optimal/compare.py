@@ -179,7 +179,6 @@ def reproduce_section(results: dict, cycle) -> dict:
     Costs one quasi-static run, the DP and one forward run, about 1.7 s in all (the two-state DP 1.5 s of
     it), plus their compilation on a cold cache (14 s measured with the one-state DP, the two-state DP's
     kernel 8.6 s more: why it is opt-in).  Returns plain values (summary.json's ``optimal``)."""
-    from ..plots.optimal import dp_trajectory
     isa, conv = results["isa"], results["conventional"]
     veh = isa.vehicle
     soc0 = isa.initial_state["soc"]
@@ -199,5 +198,5 @@ def reproduce_section(results: dict, cycle) -> dict:
             "conventional": {"fuel_kg": conv.fuel_kg, "fuel_kg_quasi_static": conv_qs}}
     for key in ("replay", "paper"):
         rows[key]["captured_pct"] = 100.0 * rows[key]["saving_pct"] / dp_saving
-    rows["trajectory"] = dp_trajectory(opt)
+    rows["trajectory"] = dp_m.dp_trajectory(opt)
     return rows

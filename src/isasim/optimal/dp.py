@@ -78,6 +78,15 @@ class DpResult(NamedTuple):
     load_time_s: float = 0.0        # loading (or, on an empty numba cache, compiling) the kernels [s]
 
 
+def dp_trajectory(dp_result) -> dict:
+    """The plotted part of a :class:`DpResult` as plain values: ``{"dt_s", "soc" (N+1), "isa_torque_Nm" (N)}``
+    (:func:`isasim.plots.optimal.fig_optimal` draws it).  Here, not in :mod:`isasim.plots.optimal`,
+    so that ``isasim reproduce --optimal`` keeps it in summary.json without importing matplotlib into
+    the job's own process (its figures are drawn by :mod:`isasim.plots.drawing`)."""
+    return {"dt_s": float(dp_result.grid["dt_s"]), "soc": [float(x) for x in dp_result.soc],
+            "isa_torque_Nm": [float(x) for x in dp_result.isa_torque_Nm]}
+
+
 def _vehicle_and_cycle(vehicle, cycle):
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)

@@ -11,14 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..optimal.dp import dp_trajectory   # noqa: F401 - (defined without matplotlib; imported from here too)
 from ..optimal.replay import trajectory_of
 from ._common import COLOURS, keep, new_figure, series
-
-
-def dp_trajectory(dp_result) -> dict:
-    """The plotted part of a :class:`isasim.optimal.dp.DpResult` as plain values."""
-    return {"dt_s": float(dp_result.grid["dt_s"]), "soc": [float(x) for x in dp_result.soc],
-            "isa_torque_Nm": [float(x) for x in dp_result.isa_torque_Nm]}
 
 
 def fig_optimal(trajectory, paper, replayed=None):

@@ -4,6 +4,7 @@ A short pair of runs over NYCC (598 s: stops, engine shut-offs, braking with
 regeneration) keeps this quick.
 """
 import json
+import os
 import re
 
 import numpy as np
@@ -399,6 +400,57 @@ def test_a_killed_drawing_process_leaves_its_figures_to_the_job(tmp_path, conv, 
         assert d.outcomes() == {}
     written = write_figures(vehicle_builders(conv.vehicle, isa.vehicle), tmp_path, drawn=d.outcomes(), workers=1)
     assert list(written) == ["fig01_bsfc_map", "fig03_04_power_limits"]
+
+
+def no_figures(*args):
+    """A batch of no figure (a drawing process to test its spool alone)."""
+    return []
+
+
+def test_a_spool_left_by_a_killed_job_is_swept_and_batches_do_not_stay_on_disk(tmp_path, monkeypatch):
+    """A job ended by SIGTERM or SIGKILL runs no clean-up and its drawing process ends with it: the
+    next job's removes the spool (a batch of pickled runs, 11 MB for reproduce's), and only that; a
+    batch is removed from the spool once the drawing process has read it."""
+    import subprocess
+    import tempfile
+    from isasim.plots.drawing import drawing_process
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    stale = tmp_path / f"isasim-drawing-{gone.pid}-abc123"
+    stale.mkdir()
+    (stale / "batch-1.pickle").write_bytes(b"x")
+    foreign = tmp_path / f"isasim-drawing-{gone.pid}-def456"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("not ours")
+    with drawing_process(tmp_path / "figures", f"{__name__}:no_figures") as d:
+        assert d is not None
+        d.draw(f"{__name__}:no_figures", "an argument")
+        assert d.outcomes() == {}
+        assert os.listdir(d._spool) == []                # (read, then removed)
+    assert not stale.exists() and foreign.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [foreign.name]
+
+
+def test_a_batch_that_cannot_be_spooled_is_drawn_by_the_job(tmp_path, monkeypatch):
+    """A full temporary disk while a batch is pickled does not stop the job: the batch is not sent,
+    and the job draws its figures itself."""
+    import errno
+    import isasim.plots.drawing as drawing
+    from isasim.plots.sets import vehicle_builders, write_figures
+
+    def no_space(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    veh = isasim.load_vehicle("hmmwv")
+    with drawing.drawing_process(tmp_path, f"{__name__}:no_figures") as d:
+        monkeypatch.setattr(drawing.pickle, "dump", no_space)
+        d.draw("isasim.plots.sets:vehicle_builders", veh, None)
+        monkeypatch.undo()
+        assert d.outcomes() == {}
+        assert os.listdir(d._spool) == []
+    written = write_figures(vehicle_builders(veh, None), tmp_path, drawn=d.outcomes(), workers=1)
+    assert list(written) == ["fig01_bsfc_map"]
 
 
 def test_no_drawing_process_on_one_core(tmp_path, conv, monkeypatch):

@@ -14,7 +14,10 @@ A batch is ``(factory, args)``: the name ``"module:function"`` of a function tha
 ``[(stem, builder)]`` (for instance :func:`isasim.plots.sets.run_figure_builders`), resolved
 in the drawing process (the job does not import it), and its arguments, pickled into a
 private temporary file (a message on the pipe stays small, so that sending never waits for
-the drawing).  A figure that is already drawn is not drawn again.
+the drawing), which the drawing process removes once it has read it; where that file cannot be
+written (a full disk) the batch is not sent, and the job draws it.  A spool that a job ended by
+SIGTERM or SIGKILL left behind is removed by the next job's (:func:`sweep_spools`).  A figure
+that is already drawn is not drawn again.
 
 What the job gets (:meth:`Drawing.outcomes`) is stem -> ``(paths, note)`` as
 :func:`isasim.plots.sets.write_figures` gives.  A figure that raised in the drawing process
@@ -31,12 +34,14 @@ import importlib
 import multiprocessing as mp
 import os
 import pickle
+import re
 import shutil
 import signal
 import tempfile
 from pathlib import Path
 
 from ..interrupts import on_interrupt
+from ..io import _stale
 from ..simulation.warm import end_with, forks_safely, usable_cores
 
 
@@ -50,9 +55,14 @@ def drawing_process(out_dir, factory: str, *args):
     if usable_cores() < 2 or not forks_safely():
         yield None
         return
+    sweep_spools()
+    try:
+        spool = tempfile.mkdtemp(prefix=f"isasim-drawing-{os.getpid()}-")
+    except OSError:                        # no writable temporary directory: drawn here
+        yield None
+        return
     ctx = mp.get_context("fork")
     here, there = ctx.Pipe(duplex=True)
-    spool = tempfile.mkdtemp(prefix="isasim-drawing-")
     proc = ctx.Process(target=_serve, args=(there, str(out_dir), spool, (factory, args), os.getpid()),
                        name="isasim-draw")      # (not a daemon: it forks the drawing processes)
     try:
@@ -99,8 +109,13 @@ class Drawing:
             raise RuntimeError("the drawing has ended")
         self._sent += 1
         path = os.path.join(self._spool, f"batch-{self._sent}.pickle")
-        with open(path, "wb") as fh:
-            pickle.dump(args, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            with open(path, "wb") as fh:
+                pickle.dump(args, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        except OSError:                             # (a full temporary disk: this batch is drawn by the job)
+            with contextlib.suppress(OSError):
+                os.remove(path)
+            return
         with contextlib.suppress(OSError):          # (a process that died: its figures are drawn by the job)
             self._conn.send((factory, path))
 
@@ -131,6 +146,37 @@ def written(stems, outcomes, log=None) -> dict:
     return out
 
 
+#: A spool's name: ``isasim-drawing-PID-XXXXXXXX`` (PID: the job's process).
+SPOOL_NAME = re.compile(r"^isasim-drawing-(?P<pid>[0-9]+)-[A-Za-z0-9_]+$")
+_BATCH_NAME = re.compile(r"^batch-[0-9]+\.pickle$")
+
+
+def sweep_spools(parent=None) -> list:
+    """Remove the spools that jobs ended by SIGTERM or SIGKILL left in ``parent`` (default: the temporary
+    directory); return them.  Such a job runs no clean-up and its drawing process ends with it, so
+    nothing else removes them (each held a batch of pickled runs, about 11 MB for reproduce's).  A spool
+    is removed when its name is :data:`SPOOL_NAME`, its process is gone (or it is older than a day:
+    :func:`isasim.io._stale`) and it holds nothing but batches.  Errors are ignored."""
+    parent = tempfile.gettempdir() if parent is None else parent
+    swept = []
+    try:
+        entries = os.listdir(parent)
+    except OSError:
+        return swept
+    for entry in entries:
+        match = SPOOL_NAME.match(entry)
+        path = os.path.join(parent, entry)
+        try:
+            if not match or os.path.islink(path) or not os.path.isdir(path) or not _stale(Path(path), int(match["pid"])):
+                continue
+            if all(_BATCH_NAME.match(name) for name in os.listdir(path)):
+                shutil.rmtree(path)
+                swept.append(path)
+        except OSError:
+            continue
+    return swept
+
+
 def _serve(conn, out_dir, spool, first, parent):
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the job handles Ctrl-C and ends this process
     end_with(parent)
@@ -142,7 +188,9 @@ def _serve(conn, out_dir, spool, first, parent):
             factory, args = batch
             if isinstance(args, str):                  # a batch's arguments, pickled into the spool
                 with open(args, "rb") as fh:
-                    args = pickle.load(fh)
+                    path, args = args, pickle.load(fh)
+                with contextlib.suppress(OSError):
+                    os.remove(path)                   # (read: not kept on disk for the job's whole run)
             module, name = factory.split(":")
             builders = [(stem, build) for stem, build in getattr(importlib.import_module(module), name)(*args)
                         if stem not in done]
@@ -160,4 +208,4 @@ def _serve(conn, out_dir, spool, first, parent):
     conn.close()
 
 
-__all__ = ["drawing_process", "Drawing", "written"]
+__all__ = ["drawing_process", "Drawing", "written", "sweep_spools", "SPOOL_NAME"]

@@ -453,6 +453,44 @@ def test_a_batch_that_cannot_be_spooled_is_drawn_by_the_job(tmp_path, monkeypatc
     assert list(written) == ["fig01_bsfc_map"]
 
 
+def test_a_drawing_process_whose_parent_ended_before_it_started_ends_too(tmp_path, monkeypatch):
+    """The drawing processes of a batch end with the process that forked them, also when it was
+    killed between the fork and their start (their parent is then another process): they do not draw
+    on alone, holding the drawing process's pipe (the job would wait for its end for ever)."""
+    import time
+    import isasim.plots.sets as sets
+    seen = []
+
+    class Recorder:                                   # the pool: what each process would start with
+        def __init__(self, workers, mp_context=None, initializer=None, initargs=()):
+            seen.append((initializer, initargs))
+
+        def map(self, fn, *iterables):
+            return [(None, "") for _ in iterables[0]]
+
+        def shutdown(self, **kwargs):
+            pass
+
+    monkeypatch.setattr(sets, "ProcessPoolExecutor", Recorder)
+    marker = tmp_path / "drew on alone"
+    first = os.fork()
+    if first == 0:                                    # the drawing process: starts a pool, forks, is killed
+        try:
+            sets._draw_all([("a", None), ("b", None)], tmp_path, 2)
+            initializer, initargs = seen[0]
+            me = os.getpid()
+            if os.fork() == 0:                        # its worker, started after its parent ended
+                while os.getppid() == me:
+                    time.sleep(0.005)
+                initializer(*initargs)
+                marker.write_text("yes")
+        finally:
+            os._exit(0)
+    os.waitpid(first, 0)
+    time.sleep(1.0)
+    assert not marker.exists()
+
+
 def test_no_drawing_process_on_one_core(tmp_path, conv, monkeypatch):
     import isasim.plots.drawing as drawing
     monkeypatch.setattr(drawing, "usable_cores", lambda: 1)

@@ -128,7 +128,8 @@ def _draw_all(builders, out_dir, workers) -> list:
     workers = min(2, usable_cores()) if workers is None else workers
     if workers > 1 and len(builders) > 1 and "fork" in mp.get_all_start_methods():
         _PENDING[:] = builders
-        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_ignore_sigint)
+        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_ignore_sigint,
+                                   initargs=(os.getpid(),))
 
         def end_drawing():
             # Ctrl-C (the process then ends at once, interrupts.py) or a failed figure: the
@@ -155,11 +156,15 @@ def _draw_all(builders, out_dir, workers) -> list:
 _PENDING: list = []
 
 
-def _ignore_sigint():
+def _ignore_sigint(parent):
     """A drawing process leaves Ctrl-C to the job, which ends it (:func:`write_figures`), and ends with
-    the process that started it (Linux)."""
+    the process that started it, ``parent`` (Linux).  Its PID is taken before the fork: one that
+    ended before this runs (killed: a Ctrl-C, a failed figure) has left this process to another
+    parent, whose end ``os.getppid()`` would have waited for, and the process, fed the builders
+    already queued, drew on alone and held its parent's pipes open (the job's drawing process's
+    pipe: its end never came)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    end_with(os.getppid())
+    end_with(parent)
 
 
 def _draw(index, out_dir):

@@ -510,6 +510,17 @@ def test_the_jobs_process_needs_no_matplotlib_to_name_caption_and_report_figures
     assert out == ["figures/table3_ablation.svg", "False"]
 
 
+def test_the_lazy_plots_package_still_gives_its_submodules_as_attributes():
+    """``import isasim.plots`` imports its modules on first use; its submodules are still reached as
+    its attributes (``isasim.plots.traces.REGEN_PAD_S``), as when it imported them all."""
+    import subprocess
+    import sys
+    code = ("import isasim.plots as p\n"
+            "print(p.traces.REGEN_PAD_S, p.maps.INEFFICIENT_FACTOR, p.sets.save_figure is p.save_figure)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["5.0", "1.3", "True"]
+
+
 def test_inefficient_time_is_the_maps_bsfc_at_each_sample(conv, isa):
     """Figs. 13-14's inefficient time takes each sample's BSFC as n_cyl m_f / (4 pi T) (the fuel per
     cycle over the brake work per cycle); that is the map's BSFC at the sample's speed and torque

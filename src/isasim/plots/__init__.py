@@ -31,7 +31,14 @@ __all__ = ["fig1_bsfc_map", "fig3_4_power_limits", "fig9_speed", "fig10_power", 
            "save_figure", "regen_window", "CAPTIONS", "REPRODUCE_STEMS", "INEFFICIENT_FACTOR"]
 
 
+#: The submodules that ``import isasim.plots`` bound as attributes when it imported them all
+#: (``isasim.plots.traces.REGEN_PAD_S``): imported on first use too.
+_SUBMODULES = ("captions", "drawing", "energy", "maps", "operating_points", "optimal", "sets", "sweep", "traces")
+
+
 def __getattr__(name):
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     if name not in _WHERE:
         raise AttributeError(f"module 'isasim.plots' has no attribute {name!r}")
     return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)

@@ -4,6 +4,7 @@ A short pair of runs over NYCC (598 s: stops, engine shut-offs, braking with
 regeneration) keeps this quick.
 """
 import json
+import os
 import re
 
 import numpy as np
@@ -401,6 +402,95 @@ def test_a_killed_drawing_process_leaves_its_figures_to_the_job(tmp_path, conv, 
     assert list(written) == ["fig01_bsfc_map", "fig03_04_power_limits"]
 
 
+def no_figures(*args):
+    """A batch of no figure (a drawing process to test its spool alone)."""
+    return []
+
+
+def test_a_spool_left_by_a_killed_job_is_swept_and_batches_do_not_stay_on_disk(tmp_path, monkeypatch):
+    """A job ended by SIGTERM or SIGKILL runs no clean-up and its drawing process ends with it: the
+    next job's removes the spool (a batch of pickled runs, 11 MB for reproduce's), and only that; a
+    batch is removed from the spool once the drawing process has read it."""
+    import subprocess
+    import tempfile
+    from isasim.plots.drawing import drawing_process
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    stale = tmp_path / f"isasim-drawing-{gone.pid}-abc123"
+    stale.mkdir()
+    (stale / "batch-1.pickle").write_bytes(b"x")
+    foreign = tmp_path / f"isasim-drawing-{gone.pid}-def456"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("not ours")
+    with drawing_process(tmp_path / "figures", f"{__name__}:no_figures") as d:
+        assert d is not None
+        d.draw(f"{__name__}:no_figures", "an argument")
+        assert d.outcomes() == {}
+        assert os.listdir(d._spool) == []                # (read, then removed)
+    assert not stale.exists() and foreign.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [foreign.name]
+
+
+def test_a_batch_that_cannot_be_spooled_is_drawn_by_the_job(tmp_path, monkeypatch):
+    """A full temporary disk while a batch is pickled does not stop the job: the batch is not sent,
+    and the job draws its figures itself."""
+    import errno
+    import isasim.plots.drawing as drawing
+    from isasim.plots.sets import vehicle_builders, write_figures
+
+    def no_space(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    veh = isasim.load_vehicle("hmmwv")
+    with drawing.drawing_process(tmp_path, f"{__name__}:no_figures") as d:
+        monkeypatch.setattr(drawing.pickle, "dump", no_space)
+        d.draw("isasim.plots.sets:vehicle_builders", veh, None)
+        monkeypatch.undo()
+        assert d.outcomes() == {}
+        assert os.listdir(d._spool) == []
+    written = write_figures(vehicle_builders(veh, None), tmp_path, drawn=d.outcomes(), workers=1)
+    assert list(written) == ["fig01_bsfc_map"]
+
+
+def test_a_drawing_process_whose_parent_ended_before_it_started_ends_too(tmp_path, monkeypatch):
+    """The drawing processes of a batch end with the process that forked them, also when it was
+    killed between the fork and their start (their parent is then another process): they do not draw
+    on alone, holding the drawing process's pipe (the job would wait for its end for ever)."""
+    import time
+    import isasim.plots.sets as sets
+    seen = []
+
+    class Recorder:                                   # the pool: what each process would start with
+        def __init__(self, workers, mp_context=None, initializer=None, initargs=()):
+            seen.append((initializer, initargs))
+
+        def map(self, fn, *iterables):
+            return [(None, "") for _ in iterables[0]]
+
+        def shutdown(self, **kwargs):
+            pass
+
+    monkeypatch.setattr(sets, "ProcessPoolExecutor", Recorder)
+    marker = tmp_path / "drew on alone"
+    first = os.fork()
+    if first == 0:                                    # the drawing process: starts a pool, forks, is killed
+        try:
+            sets._draw_all([("a", None), ("b", None)], tmp_path, 2)
+            initializer, initargs = seen[0]
+            me = os.getpid()
+            if os.fork() == 0:                        # its worker, started after its parent ended
+                while os.getppid() == me:
+                    time.sleep(0.005)
+                initializer(*initargs)
+                marker.write_text("yes")
+        finally:
+            os._exit(0)
+    os.waitpid(first, 0)
+    time.sleep(1.0)
+    assert not marker.exists()
+
+
 def test_no_drawing_process_on_one_core(tmp_path, conv, monkeypatch):
     import isasim.plots.drawing as drawing
     monkeypatch.setattr(drawing, "usable_cores", lambda: 1)
@@ -418,6 +508,17 @@ def test_the_jobs_process_needs_no_matplotlib_to_name_caption_and_report_figures
             "print(isasim.reproduce.output_names()[-1], 'matplotlib' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["figures/table3_ablation.svg", "False"]
+
+
+def test_the_lazy_plots_package_still_gives_its_submodules_as_attributes():
+    """``import isasim.plots`` imports its modules on first use; its submodules are still reached as
+    its attributes (``isasim.plots.traces.REGEN_PAD_S``), as when it imported them all."""
+    import subprocess
+    import sys
+    code = ("import isasim.plots as p\n"
+            "print(p.traces.REGEN_PAD_S, p.maps.INEFFICIENT_FACTOR, p.sets.save_figure is p.save_figure)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["5.0", "1.3", "True"]
 
 
 def test_inefficient_time_is_the_maps_bsfc_at_each_sample(conv, isa):

@@ -1,10 +1,11 @@
 """A job's figures drawn by a process of their own while the job goes on (``isasim reproduce``, issue 12).
 
 The job forks one drawing process at its start, before numba loads a kernel. That process
-imports matplotlib, draws the figures whose data exist at the start (the vehicles' maps),
-then each batch the job sends it as its data appear (the runs' figures once their runs are
-done), each batch by two processes it forks in turn (:func:`isasim.plots.sets.write_figures`),
-and at the end gives the job what it drew.  So:
+imports matplotlib, draws the figures whose data exist at the start (the vehicles' maps) itself,
+one at a time (the job is loading its kernel on the other core), then each batch the job sends
+it as its data appear (the runs' figures once their runs are done) by two processes it forks
+for the batch (:func:`isasim.plots.sets.write_figures`), and at the end gives the job what it
+drew.  So:
 
 * the job's own process never imports matplotlib (about 30 MiB of its peak RSS), and the
   drawing processes inherit it from the drawing process, imported once;

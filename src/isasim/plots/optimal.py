@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..optimal.dp import dp_trajectory   # noqa: F401 - (defined without matplotlib; imported from here too)
+from ..optimal.dp import dp_trajectory   # (defined without matplotlib; re-exported here)
 from ..optimal.replay import trajectory_of
 from ._common import COLOURS, keep, new_figure, series
 
@@ -44,3 +44,6 @@ def fig_optimal(trajectory, paper, replayed=None):
     ax_t.set_xlabel("time [s]")
     ax_t.legend(loc="best", fontsize=8)
     return fig
+
+
+__all__ = ["fig_optimal", "dp_trajectory"]

@@ -224,19 +224,8 @@ def sweep_stale(parent) -> list[Path]:
     stops a write."""
     parent = Path(parent)
     swept = []
-    try:
-        entries = os.listdir(parent)
-    except OSError:
-        return swept
-    for entry in entries:
-        match = STAGING_NAME.match(entry)
-        if not match:
-            continue
-        path = parent / entry
-        pid = int(match["pid"])
+    for path, match in stale_dirs(parent, STAGING_NAME):
         try:
-            if path.is_symlink() or not path.is_dir() or not _stale(path, pid):
-                continue
             if not _only_isasim_entries(path, match["kind"]):
                 continue
             previous, target = path / "previous", parent / match["name"]
@@ -247,6 +236,27 @@ def sweep_stale(parent) -> list[Path]:
         except OSError:
             continue
     return swept
+
+
+def stale_dirs(parent, pattern):
+    """``(path, match)`` of each directory in ``parent`` (not a link) whose name ``pattern`` (a regex with a
+    ``pid`` group: the process that made it) matches, and whose process is gone or which is older than
+    :data:`STALE_AGE_S` (:func:`_stale`).  Errors are ignored (the entry is left out)."""
+    try:
+        entries = os.listdir(parent)
+    except OSError:
+        return
+    for entry in entries:
+        match = pattern.match(entry)
+        if not match:
+            continue
+        path = Path(parent) / entry
+        try:
+            if path.is_symlink() or not path.is_dir() or not _stale(path, int(match["pid"])):
+                continue
+        except OSError:
+            continue
+        yield path, match
 
 
 def _stale(path: Path, pid: int) -> bool:

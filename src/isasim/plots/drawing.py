@@ -42,7 +42,7 @@ import tempfile
 from pathlib import Path
 
 from ..interrupts import on_interrupt
-from ..io import _stale
+from ..io import stale_dirs
 from ..simulation.warm import end_with, forks_safely, usable_cores
 
 
@@ -157,22 +157,13 @@ def sweep_spools(parent=None) -> list:
     directory); return them.  Such a job runs no clean-up and its drawing process ends with it, so
     nothing else removes them (each held a batch of pickled runs, about 11 MB for reproduce's).  A spool
     is removed when its name is :data:`SPOOL_NAME`, its process is gone (or it is older than a day:
-    :func:`isasim.io._stale`) and it holds nothing but batches.  Errors are ignored."""
-    parent = tempfile.gettempdir() if parent is None else parent
+    :func:`isasim.io.stale_dirs`) and it holds nothing but batches.  Errors are ignored."""
     swept = []
-    try:
-        entries = os.listdir(parent)
-    except OSError:
-        return swept
-    for entry in entries:
-        match = SPOOL_NAME.match(entry)
-        path = os.path.join(parent, entry)
+    for path, _ in stale_dirs(tempfile.gettempdir() if parent is None else parent, SPOOL_NAME):
         try:
-            if not match or os.path.islink(path) or not os.path.isdir(path) or not _stale(Path(path), int(match["pid"])):
-                continue
             if all(_BATCH_NAME.match(name) for name in os.listdir(path)):
                 shutil.rmtree(path)
-                swept.append(path)
+                swept.append(str(path))
         except OSError:
             continue
     return swept

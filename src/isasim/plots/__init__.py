@@ -26,9 +26,7 @@ _WHERE = {
     "CAPTIONS": "captions", "REPRODUCE_STEMS": "captions", "INEFFICIENT_FACTOR": "captions",
 }
 
-__all__ = ["fig1_bsfc_map", "fig3_4_power_limits", "fig9_speed", "fig10_power", "fig11_engine_isa",
-           "fig12_regen_zoom", "fig13_14_operating_points", "fig15_fuel_soc", "energy_flow", "ablation_bars",
-           "save_figure", "regen_window", "CAPTIONS", "REPRODUCE_STEMS", "INEFFICIENT_FACTOR"]
+__all__ = list(_WHERE)
 
 
 #: The submodules that ``import isasim.plots`` bound as attributes when it imported them all

@@ -198,10 +198,10 @@ def loop_outputs(veh, out, totals, state, interval_s):
     """A loop's arrays as named books: ``(series, totals, final)`` dicts (:mod:`books` keys; a
     conventional truck without the hybrid columns; gear, engine state and mode as integers, lock-up
     as booleans; ``interval_s`` the rows' interval lengths [s])."""
-    names = [name for name in books.COLUMNS if veh.is_hybrid or name not in books.HYBRID_COLUMNS]
+    kept = [i for i, name in enumerate(books.COLUMNS) if veh.is_hybrid or name not in books.HYBRID_COLUMNS]
     # one transposing copy, whose rows are the columns (contiguous): a copy of each column was 2-3x slower
-    rows = np.ascontiguousarray((out if veh.is_hybrid else out[:, [books.COLUMNS.index(n) for n in names]]).T)
-    series = dict(zip(names, rows))
+    rows = np.ascontiguousarray((out if veh.is_hybrid else out[:, kept]).T)
+    series = dict(zip((books.COLUMNS[i] for i in kept), rows))
     series["interval_s"] = interval_s
     for key in books.INTEGER_COLUMNS:
         series[key] = series[key].astype(np.int64)

@@ -108,6 +108,10 @@ simulate._compiling_alongside = lambda *args: __import__("contextlib").nullconte
 isasim.simulate(veh, WARM_CYCLE)           # compiles the loop: a call of other types would compile anew
 print([(fn.__name__, sorted(map(str, fn.inner.signatures))) for fn in listed
        if set(map(str, fn.inner.signatures)) != listed[fn]])
+import gc
+from numba.core.registry import CPUDispatcher
+print(sorted(d.py_func.__qualname__ for d in gc.get_objects() if isinstance(d, CPUDispatcher)
+             and d.py_func.__module__.startswith("isasim.") and len(d.signatures) > 1))
 """
 
 
@@ -118,14 +122,17 @@ def test_loop_calls_are_what_the_loop_compiles(tmp_path, vehicle):
     compiled again by the loop.  (A call of other types would leave the helper's work unused: a
     slower cold start, the same numbers.)  The conventional truck's run, the usual first one,
     starts the helper; its shared loop compiles the hybrid's functions too, with the same types
-    (its plant's ISA and battery records are placeholders of the hybrid's types)."""
+    (its plant's ISA and battery records are placeholders of the hybrid's types).  Nor is any
+    function below them compiled twice: a literal argument (``True``, a ``0`` a loop starts
+    from) is a type of its own to numba, and compiled ``battery._room_W``, with what it calls,
+    and ``advance`` again (about 0.5 s of an empty cache's compile)."""
     import os
     import subprocess
     import sys
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", LOOP_CALLS.replace("{vehicle}", vehicle)], capture_output=True,
                          text=True, env=env, check=True)
-    assert out.stdout.strip() == "[]"
+    assert out.stdout.split("\n")[:2] == ["[]", "[]"], out.stdout
 
 
 def test_params_of_another_record_keep_the_strategys_own_loop():

@@ -334,11 +334,11 @@ def envelope_W(p, soc, v_p, v_i, dt):
     # SOC room: the terminal power whose step (electrical_step: W(i) = n i (A - B i)) moves SOC exactly
     # to 0 or 1; worked out only near the ends (its cheap bound n e i_room below twice the voltage limit)
     if p.n_modules * e * soc * coulombs < 2.0 * p_dis:
-        room_dis = _room_W(p, k, w, soc, v_p, v_i, r_dis - p.r_terminal_ohm, False, soc * coulombs, dt)
+        room_dis = _room_W(p, k, w, soc, v_p, v_i, r_dis - p.r_terminal_ohm, np.bool_(False), soc * coulombs, dt)
         if room_dis < p_dis:
             p_dis = room_dis
     if p.n_modules * e * (1.0 - soc) * coulombs / p.coulombic_efficiency < 2.0 * p_chg:
-        room_chg = -_room_W(p, k, w, soc, v_p, v_i, r_chg - p.r_terminal_ohm, True,
+        room_chg = -_room_W(p, k, w, soc, v_p, v_i, r_chg - p.r_terminal_ohm, np.bool_(True),
                             -(1.0 - soc) * coulombs / p.coulombic_efficiency, dt)
         if room_chg < p_chg:
             p_chg = room_chg

@@ -142,7 +142,7 @@ def _loop(plant, sp, sstate, pp, cyc_t, cyc_v, cyc_grade, cfg):
 
     v, w_e, gear, soc = cfg.v0, cfg.omega0, cfg.gear0, cfg.soc0
     t_gear, locked, lock_t, boost, idle_int, drv_int = 1e3, np.bool_(False), 0.0, 0.0, 0.0, 0.0
-    i_now, i_la = 0, 0
+    i_now, i_la = np.int64(0), np.int64(0)     # (typed: a literal 0 compiles advance twice)
     delta = static_compression(pb, np.cos(cyc_grade[0]))
     delta_dot = 0.0
     grade_now, cos_g, sin_g = np.nan, 1.0, 0.0
@@ -420,11 +420,10 @@ def loop_calls(plant, pedal_fn, pp, decide, sp, sstate, cyc_t):
     the shared loop of the default strategies (:mod:`isasim.strategies.default`, whose
     ``decide_default`` is inlined) ``decide_paper`` with its own parameters; ``cyc_t`` one of
     the schedule's arrays (read-only or not).  tests/test_default_kernel.py checks that the
-    loop compiles each with exactly these types (``advance`` twice: after the loop its index
-    may still be the literal 0 it started from).
+    loop compiles each with exactly these types, and every function below them once.
     """
     import numba
-    from numba.core.types import boolean, float64, int64, literal
+    from numba.core.types import boolean, float64, int64
     from ..strategies.default import typed
     ty = numba.typeof
     pe, pi, pbat, pb, ptx = ty(plant.engine), ty(plant.isa), ty(plant.battery), ty(plant.body), ty(plant.gearbox)
@@ -434,7 +433,6 @@ def loop_calls(plant, pedal_fn, pp, decide, sp, sstate, cyc_t):
     return [(equivalent_masses, (pb, ty(plant.driveline), ty(plant.converter), f8)),
             (static_compression, (pb, f8)),
             (advance, (cyc, i8, f8)),
-            (advance, (cyc, literal(0), f8)),
             (sample, (cyc, cyc, i8, f8)),
             (heave_accel, (pb, f8, f8, f8)),
             (rolling_force, (pb, f8, f8)),

@@ -15,7 +15,6 @@ from isasim.errors import InputError
 from isasim.simulation.charge_balance import _j1711_correction
 from isasim.simulation.result import trace_errors
 from isasim.simulation.simulate import MAX_SAMPLES, MAX_STEPS
-from isasim.strategies import NoStrategy, PaperStrategy
 from isasim.units import MPH_TO_M_S
 
 NAN, INF = float("nan"), float("inf")

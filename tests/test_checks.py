@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import isasim
-from isasim.cli import EXIT_INVALID, EXIT_OK, main
+from isasim.cli import EXIT_INVALID, main
 
 
 def write(tmp_path, name, text):

@@ -1,7 +1,5 @@
 """Schedules in standard formats (isasim.formats): EPA schedule text files, VECTO driving cycles,
 detection by content; round trips, the distance-to-time conversion and located errors."""
-import math
-
 import numpy as np
 import pytest
 

@@ -1,9 +1,4 @@
 """Closed-form road-load physics, the energy audit and the step convergence of the loop."""
-import math
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 

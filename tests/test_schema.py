@@ -180,7 +180,7 @@ def test_nan_and_inf_rejected(tmp_path, literal):
         validate(doc, schema, "f.toml", None)
     fails(VALID.replace("test_mass_kg = 3500", f"test_mass_kg = {literal}"), tmp_path,
           f"[body] test_mass_kg = {literal}")
-    fails(VALID.replace("1.48", literal), tmp_path, f"gear_ratios", f"item 2 is {literal}")
+    fails(VALID.replace("1.48", literal), tmp_path, "gear_ratios", f"item 2 is {literal}")
 
 
 def test_floats_wrong_length(tmp_path):

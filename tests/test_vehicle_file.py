@@ -1,6 +1,5 @@
 """Vehicle TOML files: the packaged truck loads; every kind of bad edit names file and key."""
 import re
-from pathlib import Path
 
 import pytest
 

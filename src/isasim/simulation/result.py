@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -10,6 +11,9 @@ from .checks import findings
 from .._jit import plain
 from .kernel import equivalent_masses
 from ..units import L_PER_US_GALLON, M_PER_MILE, MPH_TO_M_S
+
+if TYPE_CHECKING:                  # (a run imports no pandas: import time, issue 12)
+    import pandas as pd
 
 STOPPED_M_S = 0.05      # below this speed a sample counts as stopped (idle fuel rate, time stopped)
 

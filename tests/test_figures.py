@@ -324,6 +324,15 @@ def test_save_figure(tmp_path, conv):
     assert svg.stat().st_size > 1000 and b"<svg" in svg.read_bytes()[:2000]
 
 
+def test_a_figure_of_the_same_data_is_the_same_bytes(tmp_path, conv):
+    """Saved twice, the same figure is byte for byte the same PNG and SVG (matplotlib's random SVG
+    ids are salted with the figure's name, and neither file has a date): outputs diff clean."""
+    a = save_figure(fig9_speed(conv), tmp_path / "a", "speed")
+    b = save_figure(fig9_speed(conv), tmp_path / "b", "speed")
+    for x, y in zip(a, b):
+        assert x.read_bytes() == y.read_bytes(), x.name
+
+
 def test_figures_drawn_in_parallel_are_those_drawn_in_turn(tmp_path, conv):
     """Two forked drawing processes write the same PNG bytes, in the builders' order, and a
     figure the data do not allow is skipped with its note either way."""

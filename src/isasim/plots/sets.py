@@ -102,7 +102,12 @@ def save_figure(fig, out_dir, stem) -> list[Path]:
     # any dpi); the SVG keeps those places instead of solving the layout again (a third of the
     # figures' time in `isasim reproduce`, issue 12).
     fig.set_layout_engine("none")
-    fig.savefig(svg, metadata={"Date": None})
+    import matplotlib
+    # matplotlib names an SVG's clip paths and glyphs by random ids unless it is given a salt: with
+    # the figure's name as the salt (and no date) a figure of the same data is the same bytes at
+    # every run, so a report kept under version control differs only where its numbers do
+    with matplotlib.rc_context({"svg.hashsalt": stem}):
+        fig.savefig(svg, metadata={"Date": None})
     return [png, svg]
 
 

@@ -44,6 +44,11 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
   and are retyped at every site), for the 52 leaf functions only (no gain),
   ``register_jitable`` instead of dispatchers (25 s), and not caching the components on
   disk (0.3 s).
+* A literal argument is a type of its own to numba: a call with ``True`` and another with
+  ``False``, or an index that starts as the literal ``0``, compile a function (and what it
+  calls) twice.  Pass ``np.bool_(...)`` / ``np.int64(0)`` where the value is a constant;
+  tests/test_default_kernel.py fails when any isasim function holds two signatures after
+  the forward loop's cold compile.
 * Beyond this module (2026-12-20, fourth part): the two default strategies share one loop
   (:mod:`isasim.strategies.default`), and a run that compiles it on an empty cache has a second
   process compile the loop's callees from the last while this one goes from the first

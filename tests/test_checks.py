@@ -29,8 +29,11 @@ def test_a_pack_too_small_to_crank_the_engine_is_refused(tmp_path, capsys, modul
 
 @pytest.mark.parametrize("changes", [{"accessories": {"electrical_kW": 15.0}}, {"battery": {"modules": 8}}])
 def test_the_pack_stays_in_its_envelope_and_records_what_it_could_not_give(changes):
-    """A load beyond the pack: SOC stays in [0, 1], the module voltage inside its limits, the books
-    close, and the shortfall is recorded and warned about, not invented."""
+    """A load beyond the pack (15 kW) or a pack at the edge of what can crank (8 modules): SOC stays in
+    [0, 1], the module voltage inside its limits, the books close, and the shortfall is recorded, not
+    invented; it is warned about where it is more than 1 % of the load (the 15 kW load, 72 %; the
+    8-module pack's 0.02 % is the cranking artefact test_a_cranking_shortfall_is_first_order_in_dt
+    shows)."""
     veh = isasim.load_vehicle("hmmwv-isa").modified(changes)
     res = isasim.simulate(veh, "paper-combined")
     s, bat = res.summary(), veh.battery
@@ -39,7 +42,25 @@ def test_the_pack_stays_in_its_envelope_and_records_what_it_could_not_give(chang
     assert v.min() >= bat.v_min_module_V - 0.05 and v.max() <= bat.v_max_module_V + 0.05
     assert abs(s["energy_audit_rel_error"]) < 1e-4
     assert res.totals["electrical_shortfall_J"] > 0.0
-    assert any("could not carry the electrical load" in w for w in s["warnings"]) and s["invalid"] == []
+    warned = any("could not carry the electrical load" in w for w in s["warnings"])
+    asked = res.totals["electrical_shortfall_J"] + res.totals["electrical_accessory_J"]
+    assert warned == (res.totals["electrical_shortfall_J"] > 0.01 * asked) and s["invalid"] == []
+    assert warned == ("electrical_kW" in changes.get("accessories", {}))
+
+
+@pytest.mark.parametrize("vehicle", ["ram1500-ecodiesel-isa", "colorado-duramax-isa"])
+def test_a_cranking_shortfall_is_first_order_in_dt(vehicle):
+    """The 48 V trucks' packs leave a little of the electrical load undelivered while the ISA cranks
+    (its torque held to the pack's envelope at the step's starting speed, its power drawn at the
+    step's mean speed): it halves with dt, so the continuous model has none, and it is not warned
+    about.  nycc: the most starts per second of the packaged schedules, the largest share (0.12 %)."""
+    veh, cyc = isasim.load_vehicle(vehicle), isasim.load_cycle("nycc")
+    runs = [isasim.simulate(veh, cyc, dt_s=dt) for dt in (0.02, 0.01)]
+    short = [r.totals["electrical_shortfall_J"] for r in runs]
+    assert short[0] > 0.0 and 1.8 < short[0] / short[1] < 2.2
+    for r in runs:
+        assert r.totals["engine_starts"] == runs[0].totals["engine_starts"] > 0
+        assert not any("could not carry" in w for w in r.summary()["warnings"])
 
 
 def test_an_isa_too_weak_to_crank_is_refused(tmp_path, capsys):

@@ -31,3 +31,11 @@ def test_compare_sees_a_change_in_the_ninth_digit():
     assert tool.compare(stored, {"a|b": {"fuel_kg": 3.0 * (1 + 1e-8), "cycle": "b"}})
     assert tool.compare(stored, {"a|b": {"fuel_kg": 3.0, "cycle": "c"}})
     assert tool.compare(stored, {"a|b": {"fuel_kg": 3.0}})
+
+
+def test_no_packaged_vehicle_and_schedule_warns():
+    """docs/ROBUSTNESS.md: the summaries' warnings and invalid lists are empty on every packaged vehicle and
+    schedule (the golden summaries, which test_golden_summaries_unchanged keeps those of the code)."""
+    stored = json.loads(_tool().GOLDEN.read_text())
+    said = {k: s["warnings"] + s["invalid"] for k, s in stored.items() if s["warnings"] or s["invalid"]}
+    assert len(stored) == 42 and said == {}

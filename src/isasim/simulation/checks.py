@@ -5,7 +5,8 @@ books do not close (audit above :data:`INVALID_AUDIT`), its SOC left [0, 1], or 
 number or a time-series value is NaN.  It is **suspect** (a warning in the summary's
 ``warnings`` and on the command line's stderr) when the driver missed the schedule by more
 than the EPA band for more than 2 % of the time, the vehicle never moved, the SOC left the
-battery's window, the pack could not carry the electrical load, the books close worse than
+battery's window, the pack could not carry more than :data:`SHORTFALL_SHARE` of the electrical
+load, the books close worse than
 :data:`WARN_AUDIT`, the engine stalled, or (quasi-static model) the schedule asked more than
 the engine's full load.
 """
@@ -20,6 +21,12 @@ INVALID_AUDIT = 1e-3
 TRACE_SHARE = 0.02       # of the run's time outside the +-2 mph band
 SOC_SLACK = 0.005        # beyond the window before it counts as leaving it
 STALL_FRACTION = 0.5     # of idle speed, while the engine is meant to run
+#: Of the electrical load's energy, undelivered, before it is warned about.  A cranking ISA's torque is held to
+#: the pack's envelope at the step's starting crank speed and draws its power at the step's mean speed, which
+#: the crank's acceleration makes higher: a first-order artefact that halves with dt (the 48 V trucks leave
+#: 0.006-0.12 % of the load undelivered at dt = 0.02 s; docs/ROBUSTNESS.md), far below a pack that cannot carry
+#: the load (a 15 kW load on the HMMWV's pack: 72 %).
+SHORTFALL_SHARE = 0.01
 
 
 def findings(result, summary: dict) -> tuple[list[str], list[str]]:
@@ -45,8 +52,10 @@ def findings(result, summary: dict) -> tuple[list[str], list[str]]:
         if lo < bat.soc_min - SOC_SLACK or hi > bat.soc_max + SOC_SLACK:
             warnings.append(f"SOC left the battery's window [{bat.soc_min:g}, {bat.soc_max:g}]: {lo:.3f} to {hi:.3f}")
         short = result.totals.get("electrical_shortfall_J", 0.0)
-        if short > 0.0:
-            warnings.append(f"the pack could not carry the electrical load: {short / 1e3:.1f} kJ not delivered")
+        asked = short + result.totals.get("electrical_accessory_J", 0.0)
+        if short > SHORTFALL_SHARE * asked:
+            warnings.append(f"the pack could not carry the electrical load: {short / 1e3:.1f} kJ of "
+                            f"{asked / 1e3:.0f} kJ not delivered ({100 * short / asked:.1f} %)")
     short_s = result.meta.get("shortfall_time_s") or 0.0       # the quasi-static model's (docs/QUASI_STATIC.md)
     if short_s > 0.0:
         warnings.append(f"the schedule asks more than the engine's full load for {short_s:g} s "

@@ -4,7 +4,8 @@ A run is **invalid** (no number of it can be trusted; ``isasim run`` exits 3) wh
 books do not close (audit above :data:`INVALID_AUDIT`), its SOC left [0, 1], or a summary
 number or a time-series value is NaN.  It is **suspect** (a warning in the summary's
 ``warnings`` and on the command line's stderr) when the driver missed the schedule by more
-than the EPA band for more than 2 % of the time, the vehicle never moved, the SOC left the
+than the EPA band for more than 2 % of the time, the schedule asked for more acceleration than
+tyres can give any road vehicle (:data:`GRIP_ACCEL_M_S2`), the vehicle never moved, the SOC left the
 battery's window, the pack could not carry more than :data:`SHORTFALL_SHARE` of the electrical
 load, the books close worse than
 :data:`WARN_AUDIT`, the engine stalled, or (quasi-static model) the schedule asked more than
@@ -15,6 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ..units import G_ACCEL
 
 WARN_AUDIT = 1e-6        # both trucks' books close to rounding, ~1e-13 (docs/MODEL.md, 'Energy audit')
 INVALID_AUDIT = 1e-3
@@ -27,6 +30,10 @@ STALL_FRACTION = 0.5     # of idle speed, while the engine is meant to run
 #: 0.006-0.12 % of the load undelivered at dt = 0.02 s; docs/ROBUSTNESS.md), far below a pack that cannot carry
 #: the load (a 15 kW load on the HMMWV's pack: 72 %).
 SHORTFALL_SHARE = 0.01
+#: What tyre grip allows a road vehicle, braking or accelerating: 1 g (a friction coefficient of 1, dry asphalt
+#: and good tyres).  The packaged schedules ask at most 3.8 m/s^2 (us06).  A schedule that asks more for a
+#: moment misses the EPA band only for that moment (a 0-60-0 mph jump in 2 s: 0.4 s), under the 2 % rule.
+GRIP_ACCEL_M_S2 = G_ACCEL
 
 
 def findings(result, summary: dict) -> tuple[list[str], list[str]]:
@@ -68,6 +75,14 @@ def findings(result, summary: dict) -> tuple[list[str], list[str]]:
                         f"({100 * outside / duration:.0f} % of the run)")
     s = result.series
     span = result.interval_s
+    t, ref = np.asarray(s["time_s"]), np.asarray(s["schedule_speed_m_s"])
+    if t.size > 1:
+        accel = np.abs(np.diff(ref)) / np.maximum(np.diff(t), 1e-12)     # the schedule's own, sample to sample
+        over = accel > GRIP_ACCEL_M_S2
+        if over.any():
+            warnings.append(f"the schedule asks for up to {accel.max():.1f} m/s^2 (first at {t[np.argmax(over)]:.1f} s), "
+                            f"more than tyre grip gives any road vehicle (about {GRIP_ACCEL_M_S2:.1f} m/s^2, 1 g): "
+                            "no vehicle can follow it")
     scheduled_m = float(np.sum(np.asarray(s["schedule_speed_m_s"]) * span))
     if scheduled_m > 10.0 and result.totals["distance_m"] < 1.0:
         warnings.append(f"the vehicle never moved ({result.totals['distance_m']:.2f} m of {scheduled_m:.0f} m scheduled)")

@@ -415,6 +415,22 @@ def test_map_out_writes_json_and_fig1_and_never_overwrites(capsys, tmp_path):
     assert json.loads((out / "map.json").read_text())["vehicle"] == "hmmwv"
 
 
+def test_force_says_it_replaces_the_whole_directory(capsys, short_cycle, tmp_path):
+    """--force replaces --out as a whole (docs/OUTPUT.md section 2): a map written over a saved run
+    leaves no run files.  The help of each command with --out and the refusal without --force say so
+    (they said "overwrite existing files in --out")."""
+    out = tmp_path / "o"
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["map", "--vehicle", "hmmwv", "--out", str(out)]) == 2
+    assert f"to replace {out} as a whole" in capsys.readouterr().err
+    assert main(["map", "--vehicle", "hmmwv", "--out", str(out), "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["figures", "map.json"]
+    for command in ("run", "map", "optimal", "reproduce"):
+        assert main([command, "--help"]) == 0
+        assert "the whole directory" in " ".join(capsys.readouterr().out.split()), command
+
+
 def test_a_closed_pipe_is_not_a_traceback():
     """`isasim map --json | head -c 20`: the reader stops early; no BrokenPipeError traceback."""
     proc = subprocess.run(f"{sys.executable} -m isasim map --vehicle hmmwv --json | head -c 20",

@@ -41,6 +41,9 @@ with interrupts.guard():
     from .vehicle import list_vehicles, load_vehicle
 
 MAP_NAME = "map.json"   # written by ``isasim map --out``
+#: The output directory commands' --force: the directory is written as a whole (docs/OUTPUT.md section 2).
+FORCE_HELP = ("replace --out if it already holds isasim output: the whole directory, whatever run, map, "
+              "optimal or reproduce output it holds (a directory with other files is never replaced)")
 EXIT_OK = 0
 EXIT_INPUT = 2
 EXIT_INVALID = 3      # the run finished but its result is physically invalid (see simulation/checks.py)
@@ -440,8 +443,8 @@ def build_parser() -> argparse.ArgumentParser:
                "  isasim run --vehicle hmmwv --cycle paper-combined --out results/ --force\n"
                "  isasim run --vehicle hmmwv-isa --cycle udds --out results/ --plot\n\n"
                "--out saves the run into DIR: summary.json, timeseries.parquet and result.json\n"
-               "(--plot: and the figures in DIR/figures); existing files are only overwritten\n"
-               "with --force.  See 'isasim vehicles' and 'isasim cycles' for the packaged names.")
+               "(--plot: and the figures in DIR/figures); an existing DIR is only replaced,\n"
+               "as a whole, with --force.  See 'isasim vehicles' and 'isasim cycles' for the packaged names.")
     p.add_argument("--vehicle", required=True, metavar="NAME_OR_TOML",
                    help="packaged vehicle name or path to a vehicle TOML file")
     p.add_argument("--cycle", required=True, metavar="NAME_OR_FILE",
@@ -462,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save the run into DIR (summary.json, timeseries.parquet, result.json)")
     p.add_argument("--plot", action="store_true",
                    help="also draw the figures of this run into DIR/figures (needs --out)")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     h = p.add_argument_group("hybrid vehicles (power management: the paper's by default)")
     h.add_argument("--strategy", choices=("paper", "ecms", "aecms", "rule"), default="paper",
                    help="power management: the paper's rule, ECMS, adaptive ECMS, or the rule-based baseline "
@@ -528,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="packaged vehicle name or path to a vehicle TOML file")
     p.add_argument("--json", action="store_true", help="print the map as one JSON object on stdout")
     p.add_argument("--out", metavar="DIR", help="write map.json and Fig. 1 into DIR")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.set_defaults(func=cmd_map)
 
     optimal_help = ("How good is each power-management strategy: the fuel-optimal charge-sustaining run by "
@@ -557,7 +560,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="DP polarization-voltage grid points with --dp-battery rc (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print the comparison as one JSON object on stdout")
     p.add_argument("--out", metavar="DIR", help="write optimal.json and the SOC / ISA torque figure into DIR")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.set_defaults(func=cmd_optimal)
 
     p = sub.add_parser(
@@ -568,10 +571,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "with the paper, and draw the paper's figures into a self-contained HTML report."),
         epilog="example:\n  isasim reproduce --out results\n\n"
                "Writes DIR/runs/<run>/ (each run saved as by 'isasim run --out'),\n"
-               "DIR/figures/*.png|svg, DIR/report.html and DIR/summary.json; existing files\n"
-               "are only overwritten with --force.")
+               "DIR/figures/*.png|svg, DIR/report.html and DIR/summary.json; an existing DIR\n"
+               "is only replaced, as a whole, with --force.")
     p.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR", help="output directory (default: %(default)s)")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--optimal", action="store_true",
                    help="also the dynamic-programming optimum beside the hybrid: a report section and its figure "
                         "(about 15 s more on a cold numba cache, 0.2 s warm)")

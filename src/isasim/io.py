@@ -201,11 +201,13 @@ def check_output_dir(out_dir, names=(), force=False, allowed=None) -> None:
         allowed = allowed or OUTPUT_ENTRIES.__contains__
         foreign = [e for e in entries if not allowed(e)]
         if foreign:
-            raise InputError(f"{out}: holds {foreign[0]}, which isasim did not write; give a new or empty "
-                             "directory (--force replaces only an isasim output directory)")
+            raise InputError(f"{out}: holds {foreign[0]}, which is not part of a run's, a map's or reproduce's "
+                             "output; give a new or empty directory (--force replaces only such an output "
+                             "directory, as a whole)")
         if entries and not force:
             first = next((n for n in names if os.path.lexists(out / n)), entries[0])
-            raise InputError(f"{out / first}: already exists (use --force, or force=True in Python, to overwrite)")
+            raise InputError(f"{out / first}: already exists (use --force, or force=True in Python, to replace "
+                             f"{out} as a whole)")
     parent = _existing_parent(out)
     try:
         os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.isasim-{os.getpid()}-probe-", dir=parent))

@@ -479,7 +479,10 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--initial-soc", type=_parse_soc, metavar="FRACTION",
                    help="initial state of charge, inside the battery's SOC window (default: the vehicle file's)")
     h.add_argument("--charge-balance", action="store_true",
-                   help="search the initial SOC so that the run ends where it started (within 0.5 %%)")
+                   help="search the initial SOC so that the run ends where it started (within 0.5 %%); where "
+                        "no SOC inside the window does (a strategy that charges toward a target of its own, as "
+                        "the paper's does), correct the fuel to no net battery energy (SAE J1711) instead; the "
+                        "summary's charge_balance line says which")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(

@@ -155,6 +155,21 @@ def test_bad_csv(capsys, tmp_path):
     assert out == ""
 
 
+def test_csv_columns_not_read(capsys, tmp_path):
+    """A column isasim does not read is named on stderr; a grade it cannot read is an error,
+    not a flat road (the review's route: grade_pct renamed to grade gave 13 % less fuel)."""
+    route = "time_s,speed_mph,{}\n0,0,0\n20,30,3\n60,30,3\n80,0,0\n"
+    extra, grade = tmp_path / "extra.csv", tmp_path / "grade.csv"
+    extra.write_text(route.format("note"))
+    grade.write_text(route.format("grade"))
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", str(extra), "--json"])
+    err = capsys.readouterr().err
+    assert code == 0 and f"isasim: warning: {extra}: line 1: column note ignored" in err
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", str(grade), "--json"])
+    out, _ = assert_input_error(code, capsys.readouterr(), f"{grade}: line 1, column grade: expected", "grade_pct")
+    assert out == ""
+
+
 def test_bad_toml_key(capsys, tmp_path, short_cycle):
     bad = tmp_path / "truck.toml"
     bad.write_text('extends = "hmmwv"\n\n[body]\ndrag_aera_m2 = 3.0\n')

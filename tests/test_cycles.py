@@ -1,12 +1,13 @@
 """Tests for isasim.cycles: packaged schedules, user CSV parsing, validation."""
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from isasim.cycles import PACKAGED_CYCLES, Cycle, list_cycles, load_cycle
-from isasim.errors import InputError
+from isasim.errors import InputError, InputWarning
 from isasim.units import MPH_TO_M_S
 
 
@@ -115,10 +116,27 @@ def test_grade_pct_converted(tmp_path):
     assert not c.grade_rad.flags.writeable
 
 
-def test_extra_columns_ignored_and_header_spaces(tmp_path):
-    p = write(tmp_path, "# c\n\nTime_s, note ,speed_mph\n0,hi,0\n1,,10\n")
-    c = load_cycle(p)
+def test_extra_columns_ignored_with_a_warning_and_header_spaces(tmp_path):
+    p = write(tmp_path, "# c\n\nTime_s, note ,speed_mph,\n0,hi,0,\n1,,10,\n")
+    with pytest.warns(InputWarning) as caught:
+        c = load_cycle(p)
     np.testing.assert_allclose(c.speed_m_s, [0.0, 10 * MPH_TO_M_S])
+    assert [str(w.message) for w in caught] == [
+        f"{p}: line 3: columns note, 4 (no name) ignored: isasim reads time_s, speed_mph only"]
+
+
+def test_only_the_columns_read_give_no_warning(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_cycle(write(tmp_path, "time_s,speed_mph,grade_pct\n0,0,0\n1,1,1\n"))
+
+
+@pytest.mark.parametrize("column", ["grade", "grade_deg", "Slope", "speed_xyz", "time_min",
+                                    "elevation_m", "altitude_ft", "speed (mph)"])
+def test_a_known_quantity_in_a_unit_not_read_is_refused(tmp_path, column):
+    """A grade (or time, speed) column isasim does not read is an error, not a flat road."""
+    raises(write(tmp_path, f"# x\ntime_s,speed_mph,{column}\n0,0,1\n1,1,1\n"), "line 2",
+           f"column {column.lower()}", "time_s", "speed_mph, speed_m_s, speed_km_h", "grade_pct")
 
 
 def test_time_may_start_after_zero(tmp_path):

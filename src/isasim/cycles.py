@@ -28,7 +28,11 @@ Columns (names are matched after stripping spaces, case-insensitively):
 * ``grade_pct`` -- optional road grade in percent (rise/run x 100), converted
   to an angle with ``atan(grade_pct / 100)``; 0 when the column is absent.
 
-Other columns are ignored.  Validation rules; each violation raises
+A column whose name starts with ``time``, ``speed``, ``grade``, ``slope``, ``elevation`` or
+``altitude`` but is none of these (``grade``, ``grade_deg``, ``time_min``, ...) is an error:
+isasim does not read that unit or spelling, and ignoring it would be a wrong answer (a flat
+road).  Any other column is ignored with an :class:`~isasim.errors.InputWarning` naming it
+(``isasim: warning: ...`` on the command line).  Validation rules; each violation raises
 :class:`~isasim.errors.InputError` whose message starts with the file path,
 then the line number (1-based, counting comment lines) and/or column name:
 
@@ -49,17 +53,20 @@ from __future__ import annotations
 import csv
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, InputWarning
 from .units import KMH_TO_M_S, M_PER_MILE, MPH_TO_M_S
 
 #: Accepted speed columns and their factor to m/s.
 SPEED_COLUMNS = {"speed_mph": MPH_TO_M_S, "speed_m_s": 1.0, "speed_km_h": KMH_TO_M_S}
+#: A column whose name starts with one of these but is not read is an error, not ignored.
+QUANTITY_PREFIXES = ("time", "speed", "grade", "slope", "elevation", "altitude")
 MAX_SPEED_M_S = 100.0
 MAX_GRADE_PCT = 60.0
 MAX_GRADE_RAD = math.atan(MAX_GRADE_PCT / 100.0)
@@ -369,7 +376,19 @@ def _check_header(header: list[str], where: str) -> tuple[str, str | None]:
     if len(speed) > 1:
         raise InputError(f"{where}, columns {' and '.join(speed)}: expected exactly one "
                          f"speed column, found {len(speed)}")
-    return speed[0], ("grade_pct" if "grade_pct" in header else None)
+    grade = "grade_pct" if "grade_pct" in header else None
+    used = ["time_s", speed[0]] + ([grade] if grade else [])
+    others = [(i, c) for i, c in enumerate(header) if c not in used]
+    misread = [c for _, c in others if c.startswith(QUANTITY_PREFIXES)]
+    if misread:
+        raise InputError(f"{where}, column {misread[0]}: expected time_s, one speed column "
+                         f"({', '.join(SPEED_COLUMNS)}) and optionally grade_pct; a time, speed or grade "
+                         "in another unit or spelling is not read: convert or rename the column, or delete it")
+    if others:
+        names = [c or f"{i + 1} (no name)" for i, c in others]
+        warnings.warn(InputWarning(f"{where}: column{'s' if len(names) > 1 else ''} {', '.join(names)} "
+                                   f"ignored: isasim reads {', '.join(used)} only"), stacklevel=2)
+    return speed[0], grade
 
 
 def _number(cell: str, where: str) -> float:

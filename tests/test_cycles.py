@@ -1,4 +1,5 @@
 """Tests for isasim.cycles: packaged schedules, user CSV parsing, validation."""
+import dataclasses
 import math
 import warnings
 from pathlib import Path
@@ -8,6 +9,7 @@ import pytest
 
 from isasim.cycles import PACKAGED_CYCLES, Cycle, list_cycles, load_cycle
 from isasim.errors import InputError, InputWarning
+from isasim.simulation.simulate import simulate
 from isasim.units import MPH_TO_M_S
 
 
@@ -248,6 +250,25 @@ def test_not_utf8(tmp_path):
 
 def test_directory_is_not_a_file(tmp_path):
     raises(tmp_path, "is a directory")
+
+
+@pytest.mark.parametrize("model", ["forward", "quasi-static"])
+def test_a_schedule_not_at_rest_is_named_by_file_line_and_unit(tmp_path, model):
+    """It loads (a schedule may be inspected), but a run refuses it in the file's own terms."""
+    p = write(tmp_path, "# moving\ntime_s,speed_mph\n0,10\n10,0\n")
+    cycle = load_cycle(p)
+    with pytest.raises(InputError) as info:
+        simulate("hmmwv", cycle, model=model)
+    assert str(info.value) == (f"{p}: line 3, column speed_mph: expected 0 on the first data row "
+                               "(a run starts at rest), found 10")
+
+
+def test_a_cycle_not_at_rest_is_named_by_field_and_index():
+    moving = Cycle("x", [0, 10], [0, 0])
+    for cycle in (Cycle("x", [0, 10], [4.5, 0]), dataclasses.replace(moving, speed_m_s=[4.5, 0])):
+        with pytest.raises(InputError, match=r"^cycle 'x': speed_m_s\[0\]: expected 0 \(a run starts "
+                                             r"at rest\), found 4\.5$"):
+            simulate("hmmwv", cycle)
 
 
 def test_str_path_works(tmp_path):

@@ -224,6 +224,22 @@ def test_vecto_bad_limits():
 
 # --- detection and load_cycle(format=) --------------------------------------------
 
+@pytest.mark.parametrize("text, words", [
+    ("EPA.TXT\tx\nTest Time, secs\tTarget Speed, mph\n0\t10\n1\t0\n",
+     "line 3, column 2 (speed [mph]): expected 0 on the first data row (a run starts at rest), found 10"),
+    ("<t>,<v>\n0,18\n1,0\n", "line 2, column v: expected 0 on the first data row (a run starts at rest), "
+                              "found 18"),
+    ("<s>,<v>,<stop>\n0,40,0\n100,40,0\n", "line 2, columns v and stop: expected v = 0 or a stop time "
+                                           "> 0 on the first row (a run starts at rest), found 40 and 0"),
+])
+def test_a_file_not_starting_at_rest_is_named_in_its_own_terms(tmp_path, text, words):
+    from isasim.simulation.simulate import simulate
+    path = write(tmp_path, text, name="moving.txt")
+    with pytest.raises(InputError) as info:
+        simulate("hmmwv", load_cycle(path))
+    assert str(info.value) == f"{path}: {words}"
+
+
 @pytest.mark.parametrize("text, fmt", [
     ("# my route\ntime_s,speed_mph\n0,0\n1,2\n", "csv"),
     ("Speed_MPH, Time_s\n0,0\n1,2\n", "csv"),

@@ -46,7 +46,8 @@ then the line number (1-based, counting comment lines) and/or column name:
 A :class:`Cycle` built in code (or changed with :func:`dataclasses.replace`) is held
 to the same value rules by :func:`first_problem`, which both use; its errors name
 the cycle, the field and the first bad index.  A path that is a directory, or an
-empty name, is an InputError too.
+empty name, is an InputError too.  A schedule need not start at rest to load, but a run
+refuses one that does not (:func:`check_at_rest`, naming a file's first data row).
 """
 from __future__ import annotations
 
@@ -216,6 +217,30 @@ def first_problem(time_s, speed_m_s, grade_rad):
     return first[0], field, rule
 
 
+def check_at_rest(cycle: Cycle) -> None:
+    """InputError unless ``cycle`` starts at rest (both models start the vehicle standing).
+
+    A schedule read from a file is named by file, line and column, its speed in the file's
+    unit (:func:`_note_start`); one built in code, or changed with :func:`dataclasses.replace`,
+    by the cycle, field and index."""
+    v0 = float(cycle.speed_m_s[0])
+    if v0 > 0.0:
+        where = getattr(cycle, "_start_in_file", None)
+        raise InputError(where or f"cycle {cycle.name!r}: speed_m_s[0]: expected 0 (a run starts at rest), "
+                                  f"found {v0!r}")
+
+
+def _note_start(cycle: Cycle, where: str, found: str,
+                expected: str = "0 on the first data row") -> Cycle:
+    """``cycle``, read from a file, with the words :func:`check_at_rest` uses for it: ``where``
+    (file, line and column of its first speed), ``found`` (that cell's text).  Kept on this object
+    only: a :func:`dataclasses.replace` copy is no longer the file's schedule."""
+    if float(cycle.speed_m_s[0]) > 0.0:
+        object.__setattr__(cycle, "_start_in_file",
+                           f"{where}: expected {expected} (a run starts at rest), found {found}")
+    return cycle
+
+
 def _float_array(name, field, value) -> np.ndarray:
     """``value`` as a float64 array copy, else InputError naming the cycle and field."""
     try:
@@ -358,7 +383,8 @@ def _parse_csv(text: str, label: str, name: str) -> Cycle:
         elif rule == "speed_max":
             found = f"{found} ({speeds[i]:.1f} m/s)"
         raise InputError(f"{label}: line {lineno}, column {col}: expected {EXPECTED[rule]}, found {found}")
-    return Cycle(name, times, speeds, grades, description or f"user schedule {label}")
+    cycle = Cycle(name, times, speeds, grades, description or f"user schedule {label}")
+    return _note_start(cycle, f"{label}: line {rows[0][0]}, column {speed_col}", rows[0][1][speed_col])
 
 
 def _check_header(header: list[str], where: str) -> tuple[str, str | None]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-from ..cycles import EXPECTED, Cycle, _number, first_problem
+from ..cycles import EXPECTED, Cycle, _note_start, _number, first_problem
 from ..errors import InputError
 
 FIELDS = ("time_s", "speed_m_s", "grade_rad")
@@ -70,4 +70,6 @@ def check_rows(label: str, rows: list, columns: dict[str, str], expected: dict |
 
 def build_cycle(label: str, name: str, rows: list, columns: dict[str, str], description: str) -> Cycle:
     """A :class:`Cycle` from parsed time-based ``rows`` (see :func:`check_rows`)."""
-    return Cycle(name, *check_rows(label, rows, columns), description=description)
+    cycle = Cycle(name, *check_rows(label, rows, columns), description=description)
+    return _note_start(cycle, f"{label}: line {rows[0][0]}, column {columns['speed_m_s']}",
+                       rows[0][4]["speed_m_s"])

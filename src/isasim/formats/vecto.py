@@ -30,7 +30,8 @@ rules (isasim's reading of the VECTO manual; docs/FORMATS.md):
   ``stop_k`` seconds, then accelerates toward ``v_k`` (or the next positive target).  As in
   VECTO, a first row with ``v = 0`` and ``stop = 0`` gets a 1 s stop.
 * The vehicle starts at rest if the first row is a stop, else at the first target speed
-  (VECTO starts a cycle at its first target speed), and ends at ``s`` of the last row.
+  (VECTO starts a cycle at its first target speed; an isasim run refuses that, naming the
+  first row: :func:`isasim.cycles.check_at_rest`), and ends at ``s`` of the last row.
 * **Acceleration assumption**: the vehicle accelerates at a constant ``a`` (default
   :data:`ACCEL_M_S2` = 1.0 m/s^2) until it reaches the target, and brakes at a constant
   ``d`` (default :data:`DECEL_M_S2` = 1.0 m/s^2) so as to reach a lower target (or rest)
@@ -62,7 +63,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cycles import Cycle
+from ..cycles import Cycle, _note_start
 from ..errors import InputError, InputWarning
 from ..units import KMH_TO_M_S
 from ._rows import FIELDS, build_cycle, check_rows, data_lines, empty_file, need_cells, numbers
@@ -153,6 +154,7 @@ def parse(text: str, label: str, name: str, accel_m_s2: float = ACCEL_M_S2,
         rows.append((lineno, vals[index[axis]], vals[index["v"]] * KMH_TO_M_S,
                      math.atan(g / 100.0), text_of))
         if axis == "s":
+            text_of["stop"] = cells[index["stop"]]
             stops.append(vals[index["stop"]])
             if stops[-1] < 0.0:
                 raise InputError(f"{at}, column stop: expected a stop time >= 0 s, found {cells[index['stop']]}")
@@ -163,9 +165,12 @@ def parse(text: str, label: str, name: str, accel_m_s2: float = ACCEL_M_S2,
     t, speed, grade = distance_to_time(s, v, g, np.asarray(stops), accel_m_s2, decel_m_s2,
                                        lambda k, msg: InputError(f"{label}: line {rows[k][0]}: {msg}"))
     n_stops = int(np.count_nonzero(_stop_times(v, np.asarray(stops)) > 0))
-    return Cycle(name, t, speed, grade,
-                 f"VECTO distance-based cycle {label}: {s[-1] - s[0]:.0f} m, {n_stops} stops, converted at "
-                 f"{accel_m_s2:g} m/s^2 acceleration and {decel_m_s2:g} m/s^2 deceleration (docs/FORMATS.md)")
+    cycle = Cycle(name, t, speed, grade,
+                  f"VECTO distance-based cycle {label}: {s[-1] - s[0]:.0f} m, {n_stops} stops, converted at "
+                  f"{accel_m_s2:g} m/s^2 acceleration and {decel_m_s2:g} m/s^2 deceleration (docs/FORMATS.md)")
+    lineno, *_, first = rows[0]
+    return _note_start(cycle, f"{label}: line {lineno}, columns v and stop", f"{first['speed_m_s']} and "
+                       f"{first['stop']}", "v = 0 or a stop time > 0 on the first row")
 
 
 def _stop_times(v, stop):

@@ -12,7 +12,7 @@ from ..components.accessories import accessory_torque
 from ..components.engine import fuel_flow, fuel_for_torque
 from ..components.vehicle_body import static_compression
 from .._jit import NO_JIT, load as load_kernel, plain
-from ..cycles import Cycle, load_cycle
+from ..cycles import Cycle, check_at_rest, load_cycle
 from ..errors import InputError
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
 from ..strategies.base import bind
@@ -80,8 +80,7 @@ def simulate(vehicle, cycle, strategy=None, dt_s: float | None = None, sample_dt
         strategy = STRATEGY_NAMES[strategy.strip().lower()]()
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
-    if float(cyc.speed_m_s[0]) > 0:
-        raise InputError(f"cycle {cyc.name}: starts at {float(cyc.speed_m_s[0]):.2f} m/s; schedules must start at rest")
+    check_at_rest(cyc)
     _check_schedule(cyc, dt_s, sample_dt_s)
     _check_converter_stiffness(veh, dt_s)
     if initial_soc is not None and veh.is_hybrid:
@@ -107,8 +106,7 @@ def _simulate_quasi_static(vehicle, cycle, strategy, dt_s, sample_dt_s, initial_
         initial_soc = _number("initial_soc", initial_soc)
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
-    if float(cyc.speed_m_s[0]) > 0:
-        raise InputError(f"cycle {cyc.name}: starts at {float(cyc.speed_m_s[0]):.2f} m/s; schedules must start at rest")
+    check_at_rest(cyc)
     return simulate_quasi_static(veh, cyc, dt_s=dt_s, initial_soc=initial_soc, **options)
 
 

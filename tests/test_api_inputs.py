@@ -155,7 +155,8 @@ def test_schedule_shorter_than_one_step():
 def test_schedule_shorter_than_one_output_interval():
     """0.05 s at the default 0.02 s step: longer than a step, shorter than the 0.1 s output interval."""
     one_line_error(lambda: isasim.simulate("hmmwv", Cycle("tiny", [0, 0.05], [0, 0])),
-                   "cycle tiny: lasts 0.05 s, shorter than one output interval (sample_dt_s = 0.1 s)")
+                   "cycle tiny: lasts 0.05 s, shorter than one output interval (sample_dt_s = 0.1 s, "
+                   "isasim run --sample-dt)")
 
 
 def test_output_rows_are_bounded():

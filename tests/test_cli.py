@@ -212,6 +212,40 @@ def test_dt_out_of_range_names_the_option_and_the_model(capsys, short_cycle, mod
     assert code == 2 and f"--dt {dt}: {words}" in err and "dt_s" not in err
 
 
+def test_run_sample_dt_sets_the_output_interval_not_the_answer(capsys, short_cycle, tmp_path):
+    code, out, err = run_json(capsys, "--cycle", short_cycle, "--sample-dt", "1", "--out", str(tmp_path / "a"))
+    assert code == 0, err
+    code, ref, err = run_json(capsys, "--cycle", short_cycle)
+    assert code == 0, err
+    assert json.loads(out)["fuel_kg"] == json.loads(ref)["fuel_kg"]
+    res = isasim.Result.load(tmp_path / "a")
+    assert res.meta["sample_dt_s"] == 1.0 and len(res.series["time_s"]) == 91     # 90 intervals and the end
+
+
+def test_too_many_output_rows_advise_an_option_that_works(capsys, short_cycle, monkeypatch):
+    """The advice of the output-row limit is an option of 'isasim run', and following it works."""
+    import isasim.simulation.simulate as sim
+    monkeypatch.setattr(sim, "MAX_SAMPLES", 200)          # 90 s at 0.1 s is 900 rows
+    code, _, err = run_json(capsys, "--cycle", short_cycle)
+    assert code == 2 and "isasim run --sample-dt 0.46" in err, err
+    code, _, err = run_json(capsys, "--cycle", short_cycle, "--sample-dt", "0.46")
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--sample-dt", "abc"], "--sample-dt abc: expected an output interval in seconds, e.g. 0.1"),
+    (["--sample-dt", "0"], "--sample-dt 0: expected a positive output interval in seconds, e.g. 0.1"),
+    (["--sample-dt", "nan"], "--sample-dt nan: expected a positive output interval"),
+    (["--sample-dt", "0.01"], "sample_dt_s = 0.01 s (isasim run --sample-dt): expected an output interval "
+                              "from the time step (0.02 s) to the schedule's duration (90 s)"),
+    (["--sample-dt", "1", "--model", "quasi-static"], "--sample-dt: the quasi-static model records one row "
+                                                       "per time step (--dt)"),
+])
+def test_bad_sample_dt(capsys, short_cycle, argv, words):
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, *argv])
+    assert_input_error(code, capsys.readouterr(), words)
+
+
 def test_usage_errors_exit_2(capsys):
     assert main([]) == 2
     assert main(["run", "--cycle", "nycc"]) == 2               # --vehicle missing

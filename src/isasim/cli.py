@@ -36,7 +36,7 @@ with interrupts.guard():
                             protocol_lines, reproduce, table2_rows, table3_rows)
     from .simulation import storage
     from .simulation.quasi_static import DEFAULT_DT_S as QS_DT_S, DT_MAX_S as QS_DT_MAX_S, DT_MIN_S as QS_DT_MIN_S
-    from .simulation.simulate import DEFAULT_DT_S, DT_MAX_S, DT_MIN_S, MODELS, simulate
+    from .simulation.simulate import DEFAULT_DT_S, DT_MAX_S, DT_MIN_S, MAX_SAMPLES, MODELS, SAMPLE_DT_S, simulate
     from .strategies.ecms import S_LIMIT as ECMS_S_LIMIT
     from .vehicle import list_vehicles, load_vehicle
 
@@ -51,6 +51,7 @@ EXIT_INTERRUPTED = interrupts.EXIT_INTERRUPTED    # Ctrl-C
 # ------------------------------------------------------------------ commands
 def cmd_run(args) -> int:
     dt = None if args.dt is None else _parse_dt(args.dt, args.model)
+    sampling = {} if args.sample_dt is None else {"sample_dt_s": _parse_sample_dt(args.sample_dt, args.model)}
     if args.plot and args.out is None:
         raise InputError("--plot needs --out DIR (the figures are written to DIR/figures)")
     if args.out is not None:
@@ -61,7 +62,7 @@ def cmd_run(args) -> int:
     vehicle = load_vehicle(args.vehicle)
     cycle = load_cycle(args.cycle, format=args.format)
     start = time.perf_counter()
-    result = _simulate_run(args, vehicle, cycle, dt)
+    result = _simulate_run(args, vehicle, cycle, dt, sampling)
     elapsed = time.perf_counter() - start
     summary = jsonable(result.summary())
     if args.out is not None:
@@ -87,8 +88,9 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
-def _simulate_run(args, vehicle, cycle, dt):
-    """One run with the hybrid options of ``isasim run`` applied."""
+def _simulate_run(args, vehicle, cycle, dt, sampling):
+    """One run with the hybrid options of ``isasim run`` applied (``sampling``: simulate's
+    ``sample_dt_s``, if given)."""
     given = {"--strategy": args.strategy != "paper", "--ecms-s": args.ecms_s is not None,
              "--no-shutoff": args.no_shutoff, "--no-regen": args.no_regen, "--no-load-point": args.no_load_point,
              "--initial-soc": args.initial_soc is not None, "--charge-balance": args.charge_balance}
@@ -102,7 +104,7 @@ def _simulate_run(args, vehicle, cycle, dt):
         if hybrid_opts:
             raise InputError(f"{', '.join(hybrid_opts)}: {'needs' if len(hybrid_opts) == 1 else 'need'} a hybrid "
                              f"vehicle (one with an ISA, e.g. hmmwv-isa); {vehicle.name} has none")
-        return simulate(vehicle, cycle, dt_s=dt, model=args.model)
+        return simulate(vehicle, cycle, dt_s=dt, model=args.model, **sampling)
     if args.model != "forward":
         if hybrid_opts:
             raise InputError(f"--model quasi-static runs the hybrid with the ISA idle (zero torque): "
@@ -114,8 +116,8 @@ def _simulate_run(args, vehicle, cycle, dt):
     if args.charge_balance:
         if args.initial_soc is not None:
             raise InputError("--initial-soc and --charge-balance exclude each other (the balance searches it)")
-        return simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt)
-    return simulate(vehicle, cycle, strategy, dt_s=dt, initial_soc=args.initial_soc)
+        return simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt, **sampling)
+    return simulate(vehicle, cycle, strategy, dt_s=dt, initial_soc=args.initial_soc, **sampling)
 
 
 def _strategy_of(args):
@@ -359,6 +361,21 @@ def _parse_dt(text: str, model: str = "forward") -> float:
     return dt
 
 
+def _parse_sample_dt(text: str, model: str) -> float:
+    """``--sample-dt`` as a positive number of seconds (its range, from the time step to the
+    schedule's duration, is :func:`simulate`'s to check, which names the option)."""
+    if model != "forward":
+        raise InputError(f"--sample-dt: the {model} model records one row per time step (--dt)")
+    example = f"in seconds, e.g. {SAMPLE_DT_S:g}"
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"--sample-dt {text}: expected an output interval {example}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"--sample-dt {text}: expected a positive output interval {example}")
+    return value
+
+
 def _num(value, fmt: str) -> str:
     return "n/a" if value is None else format(value, fmt)
 
@@ -452,6 +469,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: %(default)s; docs/FORMATS.md)")
     p.add_argument("--dt", metavar="SECONDS", help=f"time step [s]: forward model from {DT_MIN_S:g} to {DT_MAX_S:g} "
                    f"(default {DEFAULT_DT_S:g}); quasi-static from {QS_DT_MIN_S:g} to {QS_DT_MAX_S:g} (default {QS_DT_S:g})")
+    p.add_argument("--sample-dt", metavar="SECONDS",
+                   help=f"output interval [s] of the time series (forward model): from the time step to the "
+                        f"schedule's duration, rounded to whole steps (default {SAMPLE_DT_S:g}; at most "
+                        f"{MAX_SAMPLES:,} rows a run); the totals do not depend on it")
     p.add_argument("--model", choices=MODELS, default="forward",
                    help="forward-dynamic (a driver follows the schedule) or quasi-static (backward from the "
                         "schedule, docs/QUASI_STATIC.md; a hybrid runs with its ISA idle, the pack carrying the "

@@ -163,15 +163,17 @@ def _check_schedule(cyc, dt_s, sample_dt_s):
                          "dt_s, isasim run --dt)")
     if dt_s <= duration < sample_dt_s:
         raise InputError(f"cycle {cyc.name}: lasts {duration:g} s, shorter than one output interval "
-                         f"(sample_dt_s = {sample_dt_s:g} s)")
+                         f"(sample_dt_s = {sample_dt_s:g} s, isasim run --sample-dt)")
     if not dt_s <= sample_dt_s <= duration:
-        raise InputError(f"sample_dt_s = {sample_dt_s:g}: expected from the time step ({dt_s:g} s) "
-                         f"to the schedule's duration ({duration:g} s)")
-    rows = duration / sample_dt_s
+        raise InputError(f"sample_dt_s = {sample_dt_s:g} s (isasim run --sample-dt): expected an output interval "
+                         f"from the time step ({dt_s:g} s) to the schedule's duration ({duration:g} s)")
+    interval = max(1, round(sample_dt_s / dt_s)) * dt_s       # a whole number of steps, as run_loop records
+    rows = duration / interval
     if rows > MAX_SAMPLES:
-        raise InputError(f"cycle {cyc.name}: {duration:g} s sampled every {sample_dt_s:g} s is {rows:.3g} output "
-                         f"rows; at most {MAX_SAMPLES:,} per run (use sample_dt_s >= "
-                         f"{duration / MAX_SAMPLES:.3g} s)")
+        least = math.ceil(duration / MAX_SAMPLES / dt_s) * dt_s
+        raise InputError(f"cycle {cyc.name}: {duration:g} s sampled every {interval:g} s is {rows:.3g} output "
+                         f"rows; at most {MAX_SAMPLES:,} per run (use a longer output interval: sample_dt_s >= "
+                         f"{least:g} s, isasim run --sample-dt {least:g})")
 
 
 def interval_lengths(n_steps, record_every, dt_s) -> np.ndarray:

@@ -254,6 +254,13 @@ def test_cycle_empty(capsys):
     assert "empty cycle name" in err and "udds" in err and "'.'" not in err
 
 
+@pytest.mark.parametrize("name", ["", "  "])
+def test_vehicle_empty(capsys, name):
+    assert main(["run", "--vehicle", name, "--cycle", "udds"]) == 2
+    err = capsys.readouterr().err
+    assert f"empty vehicle name {name!r}: expected one of hmmwv" in err and "directory" not in err, err
+
+
 def test_a_converter_too_stiff_for_the_time_step_is_refused():
     """capacity_factor_scale 0.06 made the explicit crank step unstable (crank speed 2.5e10 rad/s,
     pack at -147 V per module in an invalid run): refused before any work, naming the key and the

@@ -77,6 +77,16 @@ def test_toml_syntax_error_names_the_line(tmp_path):
         isasim.load_vehicle(path)
 
 
+def test_a_file_saved_with_a_byte_order_mark_loads(tmp_path):
+    """Windows editors save UTF-8 with a BOM; a CSV with one is read, so is a TOML file."""
+    base = tmp_path / "base.toml"
+    base.write_bytes(b"\xef\xbb\xbf" + HMMWV_TEXT.replace("name = \"hmmwv\"", "name = \"bom\"").encode())
+    child = tmp_path / "child.toml"
+    child.write_bytes(b"\xef\xbb\xbf" + b'extends = "base.toml"\n[body]\ntest_mass_kg = 4000.0\n')
+    veh = isasim.load_vehicle(child)
+    assert veh.name == "bom" and veh.body.mass_kg == 4000.0
+
+
 def test_extends_changes_only_the_given_keys(tmp_path):
     path = write(tmp_path, 'extends = "hmmwv"\nname = "light"\n[body]\ntest_mass_kg = 3000.0\n')
     v = isasim.load_vehicle(path)

@@ -361,10 +361,10 @@ def validate(doc: dict, schema: Schema, source: str,
 
 
 def load_toml(path: str | Path) -> dict:
-    """Parse a TOML file; a missing, unreadable or invalid file raises :class:`InputError`."""
+    """Parse a TOML file (UTF-8, a byte-order mark allowed, as in a CSV file); a missing,
+    unreadable or invalid file raises :class:`InputError`."""
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
+        return tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
     except tomllib.TOMLDecodeError as e:          # message ends "(at line L, column C)"

@@ -274,6 +274,9 @@ def _packaged_path(name: str) -> Path:
 
 def _resolve(name_or_path) -> Path:
     key = str(name_or_path)
+    if not key.strip():
+        raise InputError(f"empty vehicle name {key!r}: expected one of {', '.join(PACKAGED_VEHICLES)} "
+                         "or a vehicle TOML file path")
     if key.lower() in PACKAGED_VEHICLES:
         return _packaged_path(key.lower())
     path = Path(key)

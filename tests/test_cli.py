@@ -246,6 +246,17 @@ def test_bad_sample_dt(capsys, short_cycle, argv, words):
     assert_input_error(code, capsys.readouterr(), words)
 
 
+def test_a_file_where_a_saved_directory_is_expected(capsys, tmp_path):
+    path = tmp_path / "route.csv"
+    path.write_text("time_s,speed_mph\n0,0\n1,0\n")
+    code = main(["plot", str(path)])
+    assert_input_error(code, capsys.readouterr(), f"{path}: is a file; expected a directory written by "
+                       "'isasim run --out', 'isasim reproduce' or 'isasim sweep'")
+    for load, words in ((isasim.Result.load, "a run directory"), (isasim.load_sweep, "a sweep directory")):
+        with pytest.raises(isasim.InputError, match=f"^{path}: is a file; expected {words}"):
+            load(path)
+
+
 def test_usage_errors_exit_2(capsys):
     assert main([]) == 2
     assert main(["run", "--cycle", "nycc"]) == 2               # --vehicle missing

@@ -99,6 +99,17 @@ def read_json(path):
         raise InputError(f"{path}: cannot read ({exc})") from None
 
 
+def saved_directory(directory, expected: str) -> Path:
+    """``directory`` as a Path; :class:`InputError` unless it is an existing directory
+    (``expected``: what it should be, for the message when it is a file)."""
+    d = Path(directory)
+    if d.is_file():
+        raise InputError(f"{d}: is a file; expected {expected}")
+    if not d.is_dir():
+        raise InputError(f"{d}: no such directory")
+    return d
+
+
 def check_outputs(out_dir, names, force=False) -> None:
     """Raise :class:`InputError` unless ``names`` can be written into ``out_dir``.
 

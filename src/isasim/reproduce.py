@@ -56,7 +56,7 @@ from pathlib import Path
 from . import interrupts
 from .cycles import load_cycle
 from .errors import InputError
-from .io import check_output_dir, jsonable, read_json, staged_directory, write_files
+from .io import check_output_dir, jsonable, read_json, saved_directory, staged_directory, write_files
 from .simulation import storage
 from .simulation.ablation import base_strategy, correction_rate
 from .simulation.charge_balance import correct_at_rate, search_balanced
@@ -287,9 +287,8 @@ def load_saved(directory, vehicle=None):
     :meth:`Result.load <isasim.Result.load>`).  Raises :class:`InputError` for a
     directory that is neither.
     """
-    d = Path(directory)
-    if not d.is_dir():
-        raise InputError(f"{d}: no such directory")
+    d = saved_directory(directory, "a directory written by 'isasim run --out', 'isasim reproduce' or "
+                                   "'isasim sweep'")
     if (d / storage.RECORD_FILE).is_file():
         return "run", {"run": Result.load(d, vehicle)}, None
     path = d / SUMMARY_NAME

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..io import json_text, read_json, staged_directory, write_files
+from ..io import json_text, read_json, saved_directory, staged_directory, write_files
 
 FORMAT = "isasim-result"
 FORMAT_VERSION = 2          # 2: the series ends with the final state and has interval_s (1: neither)
@@ -99,10 +99,8 @@ def load(directory, vehicle=None):
     """
     from .result import Result
 
-    d = Path(directory)
+    d = saved_directory(directory, "a run directory (Result.save, 'isasim run --out')")
     path = d / RECORD_FILE
-    if not d.is_dir():
-        raise InputError(f"{d}: no such directory")
     if not path.is_file():
         raise InputError(f"{d}: no {RECORD_FILE}: not a run saved by isasim (Result.save, 'isasim run --out')")
     record = read_json(path)

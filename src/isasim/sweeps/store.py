@@ -27,7 +27,7 @@ import pandas as pd
 
 from .. import interrupts
 from ..errors import InputError
-from ..io import read_json, write_files
+from ..io import read_json, saved_directory, write_files
 from .runner import ID_COLUMNS, TIMING_COLUMNS, VEHICLE_COLUMNS
 
 FORMAT = "isasim-sweep"
@@ -137,9 +137,7 @@ def load_sweep(directory) -> pd.DataFrame:
     baseline's), in the spec's order.  ``df.attrs["sweep"]`` holds the record (spec, version) and
     ``batches_done`` / ``batches_total``: a sweep cut short reads back with the batches it finished."""
     import pyarrow.parquet as pq
-    d = Path(directory)
-    if not d.is_dir():
-        raise InputError(f"{d}: no such directory")
+    d = saved_directory(directory, "a sweep directory ('isasim sweep SPEC --out DIR')")
     if not is_sweep_dir(d):
         raise InputError(f"{d}: no {SWEEP_FILE}: not a sweep directory ('isasim sweep SPEC --out DIR')")
     record = read_json(d / SWEEP_FILE)

@@ -28,7 +28,11 @@ Columns (names are matched after stripping spaces, case-insensitively):
 * ``grade_pct`` -- optional road grade in percent (rise/run x 100), converted
   to an angle with ``atan(grade_pct / 100)``; 0 when the column is absent.
 
-Other columns are ignored.  Validation rules; each violation raises
+A column whose name starts with ``time``, ``speed``, ``grade``, ``slope``, ``elevation`` or
+``altitude`` but is none of these (``grade``, ``grade_deg``, ``time_min``, ...) is an error:
+isasim does not read that unit or spelling, and ignoring it would be a wrong answer (a flat
+road).  Any other column is ignored with an :class:`~isasim.errors.InputWarning` naming it
+(``isasim: warning: ...`` on the command line).  Validation rules; each violation raises
 :class:`~isasim.errors.InputError` whose message starts with the file path,
 then the line number (1-based, counting comment lines) and/or column name:
 
@@ -42,24 +46,28 @@ then the line number (1-based, counting comment lines) and/or column name:
 A :class:`Cycle` built in code (or changed with :func:`dataclasses.replace`) is held
 to the same value rules by :func:`first_problem`, which both use; its errors name
 the cycle, the field and the first bad index.  A path that is a directory, or an
-empty name, is an InputError too.
+empty name, is an InputError too.  A schedule need not start at rest to load, but a run
+refuses one that does not (:func:`check_at_rest`, naming a file's first data row).
 """
 from __future__ import annotations
 
 import csv
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, InputWarning
 from .units import KMH_TO_M_S, M_PER_MILE, MPH_TO_M_S
 
 #: Accepted speed columns and their factor to m/s.
 SPEED_COLUMNS = {"speed_mph": MPH_TO_M_S, "speed_m_s": 1.0, "speed_km_h": KMH_TO_M_S}
+#: A column whose name starts with one of these but is not read is an error, not ignored.
+QUANTITY_PREFIXES = ("time", "speed", "grade", "slope", "elevation", "altitude")
 MAX_SPEED_M_S = 100.0
 MAX_GRADE_PCT = 60.0
 MAX_GRADE_RAD = math.atan(MAX_GRADE_PCT / 100.0)
@@ -209,6 +217,30 @@ def first_problem(time_s, speed_m_s, grade_rad):
     return first[0], field, rule
 
 
+def check_at_rest(cycle: Cycle) -> None:
+    """InputError unless ``cycle`` starts at rest (both models start the vehicle standing).
+
+    A schedule read from a file is named by file, line and column, its speed in the file's
+    unit (:func:`_note_start`); one built in code, or changed with :func:`dataclasses.replace`,
+    by the cycle, field and index."""
+    v0 = float(cycle.speed_m_s[0])
+    if v0 > 0.0:
+        where = getattr(cycle, "_start_in_file", None)
+        raise InputError(where or f"cycle {cycle.name!r}: speed_m_s[0]: expected 0 (a run starts at rest), "
+                                  f"found {v0!r}")
+
+
+def _note_start(cycle: Cycle, where: str, found: str,
+                expected: str = "0 on the first data row") -> Cycle:
+    """``cycle``, read from a file, with the words :func:`check_at_rest` uses for it: ``where``
+    (file, line and column of its first speed), ``found`` (that cell's text).  Kept on this object
+    only: a :func:`dataclasses.replace` copy is no longer the file's schedule."""
+    if float(cycle.speed_m_s[0]) > 0.0:
+        object.__setattr__(cycle, "_start_in_file",
+                           f"{where}: expected {expected} (a run starts at rest), found {found}")
+    return cycle
+
+
 def _float_array(name, field, value) -> np.ndarray:
     """``value`` as a float64 array copy, else InputError naming the cycle and field."""
     try:
@@ -351,7 +383,8 @@ def _parse_csv(text: str, label: str, name: str) -> Cycle:
         elif rule == "speed_max":
             found = f"{found} ({speeds[i]:.1f} m/s)"
         raise InputError(f"{label}: line {lineno}, column {col}: expected {EXPECTED[rule]}, found {found}")
-    return Cycle(name, times, speeds, grades, description or f"user schedule {label}")
+    cycle = Cycle(name, times, speeds, grades, description or f"user schedule {label}")
+    return _note_start(cycle, f"{label}: line {rows[0][0]}, column {speed_col}", rows[0][1][speed_col])
 
 
 def _check_header(header: list[str], where: str) -> tuple[str, str | None]:
@@ -369,7 +402,19 @@ def _check_header(header: list[str], where: str) -> tuple[str, str | None]:
     if len(speed) > 1:
         raise InputError(f"{where}, columns {' and '.join(speed)}: expected exactly one "
                          f"speed column, found {len(speed)}")
-    return speed[0], ("grade_pct" if "grade_pct" in header else None)
+    grade = "grade_pct" if "grade_pct" in header else None
+    used = ["time_s", speed[0]] + ([grade] if grade else [])
+    others = [(i, c) for i, c in enumerate(header) if c not in used]
+    misread = [c for _, c in others if c.startswith(QUANTITY_PREFIXES)]
+    if misread:
+        raise InputError(f"{where}, column {misread[0]}: expected time_s, one speed column "
+                         f"({', '.join(SPEED_COLUMNS)}) and optionally grade_pct; a time, speed or grade "
+                         "in another unit or spelling is not read: convert or rename the column, or delete it")
+    if others:
+        names = [c or f"{i + 1} (no name)" for i, c in others]
+        warnings.warn(InputWarning(f"{where}: column{'s' if len(names) > 1 else ''} {', '.join(names)} "
+                                   f"ignored: isasim reads {', '.join(used)} only"), stacklevel=2)
+    return speed[0], grade
 
 
 def _number(cell: str, where: str) -> float:

@@ -267,6 +267,48 @@ def test_fig15_fuel_soc(conv, isa):
     np.testing.assert_allclose(soc[0].get_ydata(), s(isa, "soc") * 100.0)
 
 
+def test_fig15_legend_names_the_runs_total_and_its_charge_correction_apart(isa):
+    """The legend's "run total" is what the loop burned; a run whose fuel was corrected to zero battery
+    energy change (SAE J1711-style) shows the correction and the corrected fuel as such, also when
+    drawn by a forked process from pickled arguments (the drawing process's way)."""
+    import pickle
+    from isasim.simulation.charge_balance import correct_at_rate
+    fixed = correct_at_rate(isa, 0.06e-6, "test correction")
+    burned, correction = fixed.totals["fuel_kg"], fixed.fuel_correction_kg
+    assert correction < -0.001 and fixed.summary()["fuel_kg"] == pytest.approx(burned + correction)
+    for run in (fixed, pickle.loads(pickle.dumps(fixed))):
+        [label] = [t for t in legend_labels(fig15_fuel_soc(None, run)) if t.startswith("ISA hybrid:")]
+        curve = fig15_fuel_soc(None, run).isasim_data["isa cumulative_fuel_kg"][-1]
+        assert label == (f"ISA hybrid: {curve:.3f} kg (run total {burned:.3f} kg; {correction:+.3f} kg SOC "
+                         f"correction to zero battery energy change: {burned + correction:.3f} kg)")
+    [plain] = [t for t in legend_labels(fig15_fuel_soc(None, isa)) if t.startswith("ISA hybrid:")]
+    assert plain.endswith(f"(run total {isa.totals['fuel_kg']:.3f} kg)") and "correction" not in plain
+
+
+def test_fig15_caption_follows_the_runs_charge_balance(isa):
+    """The report's Fig. 15 caption says what the hybrid run's data say: a searched initial SOC that
+    balances, a J1711 correction of a run whose SOC moved, or neither (and no hybrid: no SOC claim)."""
+    from dataclasses import replace
+    from isasim.plots.captions import CAPTIONS, fig15_caption
+    from isasim.simulation.charge_balance import correct_at_rate
+    s0, s1 = isa.initial_state["soc"], isa.final_state["soc"]
+    assert abs(s1 - s0) > 0.005                                     # (nycc from 0.5: the SOC moves)
+    assert fig15_caption(None) == CAPTIONS["fig15_fuel_soc"]
+    plain = fig15_caption(isa)
+    assert f"does not end at the SOC it started at: its SOC goes from {s0:.3f} to {s1:.3f}" in plain
+    assert "not corrected for that battery energy change" in plain and "charge-balanced" not in plain
+    fixed = correct_at_rate(isa, 0.06e-6, "test correction")
+    c, burned = fixed.fuel_correction_kg, fixed.totals["fuel_kg"]
+    text = fig15_caption(fixed)
+    assert (f"corrected by {c:+.3f} kg to zero battery energy change (SAE J1711-style), from the {burned:.3f} kg "
+            f"the run burned to {burned + c:.3f} kg") in text and "charge-balanced" not in text
+    searched = replace(isa, final_state={**isa.final_state, "soc": s0 + 0.001},
+                       meta={**isa.meta, "charge_balance_method": "search"})
+    text = fig15_caption(searched)
+    assert "charge-balanced by its initial SOC, searched" in text and f"from {s0:.3f} to {s0 + 0.001:.3f}" in text
+    assert "its fuel is not corrected." in text
+
+
 # ------------------------------------------------------------------ energy and Table 3
 def test_energy_flow(conv, isa):
     fig = energy_flow({"conventional": conv, "isa": isa})

@@ -147,6 +147,28 @@ def test_figures_captions_parameters_calibration_metadata(page, job):
     assert "wall time" in text
 
 
+def test_fig15_caption_says_how_the_hybrids_charge_was_balanced_from_its_run(page, job):
+    """Fig. 15's caption quotes the hybrid run's own SOC and fuel: no "charge-balanced (final SOC =
+    initial SOC)" for a run whose SOC moved, and the correction that makes Table 2's fuel differ
+    from what the run burned."""
+    _, report = job
+    isa = report["runs"]["isa"]
+    doc = parse(page)
+    start = page.index('<figure id="fig15_fuel_soc">')
+    caption = html.unescape(page[page.index("<figcaption>", start) + 12:page.index("</figcaption>", start)])
+    s0, s1 = isa["soc_initial"], isa["soc_final"]
+    assert f"its SOC goes from {s0:.3f} to {s1:.3f}" in caption
+    assert "final SOC = initial SOC" not in caption
+    if abs(s1 - s0) > 0.005:
+        assert "does not end at the SOC it started at" in caption and "charge-balanced" not in caption
+    if "fuel_kg_uncorrected" in isa:
+        burned, fuel = isa["fuel_kg_uncorrected"], isa["fuel_kg"]
+        assert (f"corrected by {fuel - burned:+.3f} kg to zero battery energy change (SAE J1711-style), from the "
+                f"{burned:.3f} kg the run burned to {fuel:.3f} kg, the figure Table 2 quotes") in caption
+        assert f"{report['table2']['isa']['fuel_kg']:.3f}" in caption
+    assert doc.text                                                   # (parsed)
+
+
 def test_nothing_overwritten_without_force(job, tmp_path, monkeypatch):
     """Existing report or figure files stop the job before any simulation."""
     def no_sim(*args, **kwargs):

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from . import __version__
 from .io import write_files
-from .plots.captions import CAPTIONS, OPTIMAL_CAPTIONS
+from .plots.captions import CAPTIONS, OPTIMAL_CAPTIONS, captions_for
 from .reproduce import RUNS, table2_rows, table3_rows
 from .vehicle import HYBRID_SCHEMA, SCHEMA, source_files
 
@@ -287,13 +287,14 @@ def render_html(report: dict, results: dict, figures: dict) -> str:
              "path (belt alternator replaced by the ISA) and the added hardware are rows of their own, in no share. "
              f"Protocol: {_e(report.get('table3', {}).get('protocol') or 'n/a')}.</p></div></div>",
              '<h2 id="figures">Figures</h2>']
+    captions = captions_for(results)
     for stem in list(CAPTIONS) + [s for s in figures if s not in CAPTIONS and s not in OPTIMAL_CAPTIONS]:
         if stem not in figures:
             continue
         png = next((Path(p) for p in figures[stem] if str(p).endswith(".png")), None)
         if png is None:
             continue
-        parts.append(f'<figure id="{_e(stem)}">{_img(png)}<figcaption>{_e(CAPTIONS.get(stem, stem))}'
+        parts.append(f'<figure id="{_e(stem)}">{_img(png)}<figcaption>{_e(captions.get(stem, stem))}'
                      "</figcaption></figure>")
     if report.get("optimal"):
         parts += _optimal_html(report["optimal"], figures)

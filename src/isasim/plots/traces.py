@@ -158,11 +158,24 @@ def cumulative_fuel_kg(result) -> np.ndarray:
     return np.concatenate(([0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))))
 
 
+def fuel_label(name, curve_kg, result) -> str:
+    """Fig. 15's legend text of one run: the curve's end [kg], the loop's total [kg] and, when the
+    run's fuel was corrected to zero battery energy change, the correction and the corrected fuel."""
+    text = f"{name}: {curve_kg:.3f} kg (run total {result.totals['fuel_kg']:.3f} kg"
+    correction = result.fuel_correction_kg
+    if correction:
+        text += (f"; {correction:+.3f} kg SOC correction to zero battery energy change: "
+                 f"{result.totals['fuel_kg'] + correction:.3f} kg")
+    return text + ")"
+
+
 def fig15_fuel_soc(conv=None, isa=None):
     """Paper Fig. 15: cumulative fuel (kg) of both powertrains, and the ISA hybrid's SOC.
 
     The curve is the trapezoid of the 10 Hz samples of ``fuel_rate_kg_s``; the legend also
-    quotes the run's total from the loop's exact integral (the two differ by the sampling).
+    quotes the run's total from the loop's exact integral (``totals["fuel_kg"]``: the two differ
+    by the sampling) and, for a run whose fuel was corrected to zero battery energy change (the
+    SAE J1711-style charge balance, ``fuel_correction_kg``), the corrected fuel its summary gives.
     """
     runs = pairs(conv, isa)
     fig = new_figure(11.0, 6.5)
@@ -170,9 +183,7 @@ def fig15_fuel_soc(conv=None, isa=None):
     for key, r in runs:
         t = keep(fig, f"{key} time_s", _time(r))
         fuel = keep(fig, f"{key} cumulative_fuel_kg", cumulative_fuel_kg(r))
-        total = r.summary().get("fuel_kg")
-        exact = "" if total is None else f" (run total {total:.3f} kg)"
-        ax_f.plot(t, fuel, color=COLOURS[key], linewidth=1.5, label=f"{LABELS[key]}: {fuel[-1]:.3f} kg{exact}")
+        ax_f.plot(t, fuel, color=COLOURS[key], linewidth=1.5, label=fuel_label(LABELS[key], fuel[-1], r))
         if is_hybrid(r):
             ax_s.plot(t, keep(fig, f"{key} soc_pct", series(r, "soc") * 100.0), color=COLOURS["soc"],
                       linewidth=1.2, label=f"{LABELS[key]} SOC")

@@ -310,7 +310,8 @@ import sys
 from types import SimpleNamespace as NS
 import numpy as np
 import isasim.optimal.compare as c
-opt = NS(fuel_kg=3.0, soc_initial=0.6, soc_final=0.6, grid={"dt_s": 1.0}, wall_time_s=0.1,
+opt = NS(fuel_kg=3.0, soc_initial=0.6, soc_final=0.6, grid={"dt_s": 1.0, "soc_points": 201, "levels": 41},
+         wall_time_s=0.1,
          soc=np.array([0.6, 0.6]), isa_torque_Nm=np.array([0.0]))
 c.dp_m.solve = lambda *a, **k: opt
 c.stored_energy_J = lambda *a: 0.0
@@ -324,3 +325,69 @@ print(rows["trajectory"]["soc"], "matplotlib" in sys.modules)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out[-1] == "False"
+
+
+def _table_cells(text):
+    """run name -> its "DP saving captured [%]" cell, from `isasim optimal`'s printed table."""
+    lines = text.splitlines()
+    header = next(line for line in lines if line.startswith("run "))
+    col = header.index("DP saving captured [%]")
+    end = col + len("DP saving captured [%]")
+    return {line[:col].split("  ")[0].strip(): line[col:end].strip() for line in lines[lines.index(header) + 1:]
+            if line and not line.startswith("note:")}
+
+
+def test_cli_optimal_gives_no_share_of_a_dp_saving_that_is_not_positive(capsys, tmp_path):
+    """On a 20 s schedule the DP saves nothing (its quasi-static model, the restart, the charge
+    correction outweigh the ISA): the "captured" column is n/a with the note why, not 844 % for a
+    strategy that costs fuel; the runs that save more than the DP are named with the reason they can."""
+    path = tmp_path / "s20.csv"
+    path.write_text("time_s,speed_mph\n" + "".join(
+        f"{t},{min(2.0 * t, 15.0) if t < 12 else max(0.0, 15.0 - 2.5 * (t - 12)):g}\n" for t in range(21)))
+    assert main(["optimal", "--vehicle", "hmmwv-isa", "--cycle", str(path), "--out", str(tmp_path / "o")]) == 0
+    text = capsys.readouterr().out
+    out = json.loads((tmp_path / "o" / "optimal.json").read_text())
+    dp_saving = out["dp"]["saving_pct"]
+    assert dp_saving < 1.0                                            # (-0.32 % measured)
+    cells = _table_cells(text)
+    for name in ("DP (quasi-static, forward trace)", "DP replayed (forward)", "paper", "ecms", "aecms", "rule"):
+        assert cells[name] == "n/a", (name, cells)
+    assert out["dp"]["captured_pct"] is None and out["replay"]["captured_pct"] is None
+    assert all(e["captured_pct"] is None for e in out["strategies"].values())
+    notes = [line[len("note: "):] for line in text.splitlines() if line.startswith("note: ")]
+    assert notes == out["dp"]["captured_notes"]
+    assert notes[0].startswith(f"DP saving captured: n/a: the DP's own saving is {dp_saving:+.2f} %")
+    better = [n for n, e in out["strategies"].items() if e["saving_pct"] > dp_saving]
+    if better:
+        assert "the DP is optimal only on its grid" in notes[1]
+        for name in better:
+            assert f"{name} {out['strategies'][name]['saving_pct']:+.2f} %" in notes[1]
+
+
+def test_captured_share_rule_and_its_notes_in_the_report():
+    """The share is given only for a DP saving of at least 1 %; a run saving more than the DP is named
+    (its share above 100 %, and why), in `isasim optimal`'s notes and the report's section alike."""
+    from isasim.optimal import compare as c
+    from isasim.report import _optimal_html
+    assert c.captured(2.0, 4.0) == 50.0 and c.captured(2.0, 0.99) is None and c.captured(-5.41, -0.64) is None
+    grid = {"soc_points": 21, "levels": 5, "dt_s": 1.0}
+
+    def section(dp_saving, paper_saving):
+        rows = {"dp": {"fuel_kg": 3.0, "soc_initial": 0.5, "soc_final": 0.5, "saving_pct": dp_saving,
+                       "wall_time_s": 0.1, "grid": grid},
+                "replay": {"fuel_kg": 3.05, "soc_initial": 0.5, "soc_final": 0.5, "saving_pct": dp_saving - 0.3},
+                "paper": {"fuel_kg": 3.1, "soc_initial": 0.5, "soc_final": 0.85, "saving_pct": paper_saving},
+                "conventional": {"fuel_kg": 3.2, "fuel_kg_quasi_static": 3.21}}
+        c._shares(rows, dp_saving, 3.2, 3.21, grid, {"DP replayed": rows["replay"], "paper": rows["paper"]})
+        return rows, "\n".join(_optimal_html(rows, {}))
+
+    rows, page = section(0.5, 1.2)
+    assert rows["dp"]["captured_pct"] is None and rows["paper"]["captured_pct"] is None
+    assert page.count("<td class=\"num\">n/a</td>") == 3
+    assert "the DP&#x27;s own saving is +0.50 % (below 1 %: too small to divide by" in page
+    assert "paper +1.20 %; the DP is optimal only on its grid (21 SOC points x 5 ISA torque levels" in page
+    rows, page = section(4.0, 4.4)
+    assert rows["paper"]["captured_pct"] == pytest.approx(110.0) and "<td class=\"num\">110</td>" in page
+    assert "paper +4.40 % (110 % captured)" in page and "n/a" not in page
+    rows, page = section(4.0, 2.0)
+    assert c.captured_notes(rows) == [] and "<td class=\"num\">50</td>" in page and "Note:" not in page

@@ -20,7 +20,7 @@ import numpy as np
 import isasim
 from isasim.io import jsonable
 from isasim.optimal import dp
-from isasim.optimal.compare import HEADER, optimal_comparison, table_rows
+from isasim.optimal.compare import HEADER, captured_notes, optimal_comparison, table_rows
 from isasim.optimal.replay import trajectory_of
 from isasim.plots.optimal import dp_trajectory, fig_optimal
 from isasim.plots.sets import save_figure
@@ -75,6 +75,9 @@ def main(argv=None):
         for row in table_rows(out):
             print(f"| {cycle} | " + " | ".join(row) + " |")
     print()
+    notes = [f"* {cycle}: {note}" for cycle, out in results.items() for note in captured_notes(out)]
+    if notes:
+        print("\n".join(notes) + "\n")
     print("| schedule | grid doubled: fuel change [%] | replay fuel vs DP [%] | replay SOC, max deviation [points] "
           "| lower bound in the DP's model: margin paper / ecms / aecms / rule [%] "
           "| DP price of charge [kg per unit SOC] |")

@@ -197,7 +197,7 @@ def cmd_map(args) -> int:
 
 
 def cmd_optimal(args) -> int:
-    from .optimal.compare import HEADER, OPTIMAL_FIGURE, OPTIMAL_NAME, optimal_comparison, table_rows
+    from .optimal.compare import HEADER, OPTIMAL_FIGURE, OPTIMAL_NAME, captured_notes, optimal_comparison, table_rows
     out_dir = Path(args.out) if args.out else None
     names = [OPTIMAL_NAME, f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.png", f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.svg"]
     if out_dir is not None:
@@ -222,6 +222,8 @@ def cmd_optimal(args) -> int:
         print(f"{vehicle.name} on {cycle.name} (DP grid: {report['dp']['grid']['soc_points']} SOC points x "
               f"{report['dp']['grid']['levels']} ISA torque levels, {report['dp']['grid']['dt_s']:g} s steps)")
         print(format_table([HEADER] + table_rows(report)))
+        for note in captured_notes(report):
+            print(f"note: {note}")
     if out_dir is not None:
         _note(f"wrote {out_dir / OPTIMAL_NAME} and the figure {OPTIMAL_FIGURE} (PNG and SVG) "
               f"into {out_dir / FIGURES_DIR}")
@@ -538,7 +540,9 @@ def build_parser() -> argparse.ArgumentParser:
     optimal_epilog = ("examples:\n  isasim optimal --vehicle hmmwv-isa --cycle udds\n"
                       "  isasim optimal --vehicle hmmwv-isa --cycle paper-combined --json --out opt\n\n"
                       "Columns: fuel [kg], MPG, saving against the conventional truck [%], the share of\n"
-                      "the DP's saving captured [%], final SOC, wall time [s].  --out writes\n"
+                      "the DP's saving captured [%] (n/a, with a note, when the DP's own saving is below\n"
+                      "1 %; above 100 % a note says why a run can beat the DP), final SOC, wall time [s].\n"
+                      "--out writes "
                       "DIR/optimal.json and DIR/figures/fig_optimal_soc_isa.png|svg.")
     p = sub.add_parser("optimal", formatter_class=_Formatter, help="dynamic-programming optimum against every strategy",
                        description=_wrap(optimal_help), epilog=optimal_epilog)

@@ -231,6 +231,7 @@ def _parameters_html(results) -> str:
 
 def _optimal_html(opt: dict, figures: dict) -> list[str]:
     """The section "How far from the optimum" (``isasim reproduce --optimal``, docs/OPTIMAL.md)."""
+    from .optimal.compare import captured_notes
     grid = opt["dp"]["grid"]
     rows = [["run", "fuel [kg]", "saving [%]", "DP saving captured [%]", "initial SOC", "final SOC"]]
     rows.append(["conventional (forward)", f"{opt['conventional']['fuel_kg']:.4f}", "-", "-", "-", "-"])
@@ -239,7 +240,8 @@ def _optimal_html(opt: dict, figures: dict) -> list[str]:
     for key, label in (("dp", "dynamic programming (quasi-static)"), ("replay", "DP replayed (forward)"),
                        ("paper", "paper's strategy (forward, Table 2)")):
         e = opt[key]
-        rows.append([label, f"{e['fuel_kg']:.4f}", f"{e['saving_pct']:+.2f}", f"{e['captured_pct']:.0f}",
+        share = e.get("captured_pct")
+        rows.append([label, f"{e['fuel_kg']:.4f}", f"{e['saving_pct']:+.2f}", "n/a" if share is None else f"{share:.0f}",
                      f"{e['soc_initial']:.3f}", f"{e['soc_final']:.3f}"])
     parts = ['<h2 id="optimal">How far from the optimum</h2>', _table(rows),
              '<p class="small">Dynamic programming on the quasi-static model along the speed the hybrid drove '
@@ -249,6 +251,7 @@ def _optimal_html(opt: dict, figures: dict) -> list[str]:
              "energy change at the Table 3 rate; its saving against the quasi-static conventional truck on that "
              "truck's own trace, the forward runs' against the forward conventional run. "
              "<code>isasim optimal</code> adds ECMS, A-ECMS and the rule baseline (docs/OPTIMAL.md).</p>"]
+    parts += [f'<p class="small">Note: {_e(note)}.</p>' for note in captured_notes(opt)]
     for stem, caption in OPTIMAL_CAPTIONS.items():
         png = next((Path(p) for p in figures.get(stem, []) if str(p).endswith(".png")), None)
         if png is not None:

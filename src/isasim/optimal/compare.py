@@ -24,7 +24,12 @@ starts from that ``s``.  The DP's fuel is corrected the same way (its final SOC 
 where free regeneration at the end leaves it above, the surplus is credited at the same rate;
 ``fuel_kg_uncorrected`` is the DP's own).  The replay is reported as run (its SOC ends within a
 point of the start, uncorrected; ``fuel_vs_dp_pct`` compares the two uncorrected fuels).
-``captured_pct`` = 100 x (strategy's saving) / (DP's saving).  ``wall_time_s``: the DP's
+``captured_pct`` = 100 x (strategy's saving) / (DP's saving), None (JSON null, "n/a" in the tables) when
+the DP's own saving is below :data:`MIN_DP_SAVING_PCT` (1 % of the conventional truck's fuel: not positive,
+or of the size of the models' own differences, so the ratio means nothing); ``dp.captured_notes`` (the lines
+``isasim optimal`` prints under its table, :func:`captured_notes`) says why, and names the runs that save
+more than the DP (they beat the "optimum", which is optimal only on its grid and in its quasi-static model).
+``wall_time_s``: the DP's
 compiled solve (``load_time_s`` apart: loading or compiling its kernels); for a strategy its
 run's compiled loop (``meta["wall_time_s"]``); for ECMS the whole ``s`` search, loading its
 kernel included on a process's first search.
@@ -80,6 +85,57 @@ def _saving(conv_kg, fuel_kg):
     return 100.0 * (conv_kg - fuel_kg) / conv_kg
 
 
+#: The DP's saving [% of the conventional truck's fuel] below which no share of it is given: the
+#: forward and the quasi-static conventional trucks differ by up to 0.1 % (docs/QUASI_STATIC.md) and
+#: the DP's grid error is up to 0.3 % (docs/OPTIMAL.md), so below 1 % those alone move a share by
+#: tens of points, and a DP saving that is not positive makes the ratio's sign meaningless.
+MIN_DP_SAVING_PCT = 1.0
+
+
+def captured(saving_pct: float, dp_saving_pct: float):
+    """The share [%] of the DP's saving a run's saving is, or None where the DP's saving is below
+    :data:`MIN_DP_SAVING_PCT` (module docstring)."""
+    return 100.0 * saving_pct / dp_saving_pct if dp_saving_pct >= MIN_DP_SAVING_PCT else None
+
+
+def _notes(dp_saving: float, conv_fwd_kg: float, conv_qs_kg: float, grid: dict, runs: dict) -> list[str]:
+    """The notes on the "captured" column: why it is n/a, and the runs (label -> entry) that save more
+    than the DP and why they can."""
+    notes = []
+    if dp_saving < MIN_DP_SAVING_PCT:
+        why = ("not positive: there is no saving to capture" if dp_saving <= 0.0
+               else f"below {MIN_DP_SAVING_PCT:g} %: too small to divide by")
+        notes.append(f"DP saving captured: n/a: the DP's own saving is {dp_saving:+.2f} % ({why}; the forward and "
+                     f"quasi-static conventional trucks alone differ by "
+                     f"{100.0 * abs(conv_fwd_kg - conv_qs_kg) / conv_fwd_kg:.2f} % here)")
+    better = [(label, e) for label, e in runs.items() if e["saving_pct"] > dp_saving]
+    if better:
+        which = ", ".join(f"{label} {e['saving_pct']:+.2f} %"
+                          + ("" if e["captured_pct"] is None else f" ({e['captured_pct']:.0f} % captured)")
+                          for label, e in better)
+        vp = f" x {grid['vp_points']} polarization-voltage points" if grid.get("vp_points") else ""
+        notes.append(f"saving more than the DP's {dp_saving:+.2f} %: {which}; the DP is optimal only on its grid "
+                     f"({grid['soc_points']} SOC points{vp} x {grid['levels']} ISA torque levels, {grid['dt_s']:g} s "
+                     "steps) and in its quasi-static model, its saving against the quasi-static conventional "
+                     "truck, the forward runs' against the forward one")
+    return notes
+
+
+def _shares(rows: dict, dp_saving: float, conv_fwd_kg: float, conv_qs_kg: float, grid: dict, runs: dict) -> None:
+    """Set ``captured_pct`` of the DP's entry and of each run (label -> entry), and the DP entry's
+    ``captured_notes`` (:func:`captured_notes`), in place."""
+    rows["dp"]["captured_pct"] = captured(dp_saving, dp_saving)
+    for entry in runs.values():
+        entry["captured_pct"] = captured(entry["saving_pct"], dp_saving)
+    rows["dp"]["captured_notes"] = _notes(dp_saving, conv_fwd_kg, conv_qs_kg, grid, runs)
+
+
+def captured_notes(out: dict) -> list[str]:
+    """The notes on the "DP saving captured" column of a comparison or a reproduce section (one line each):
+    why it is n/a, and which runs save more than the DP and why they can."""
+    return list(out["dp"].get("captured_notes") or [])
+
+
 def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.DEFAULT_SOC_POINTS,
                        levels: int = dp_m.DEFAULT_LEVELS, keep_runs: bool = False, battery: str = "rc",
                        vp_points: int = dp_m.DEFAULT_VP_POINTS) -> dict:
@@ -119,14 +175,13 @@ def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.
                   "soc_final": opt.soc_final,
                   "wall_time_s": opt.wall_time_s, "load_time_s": opt.load_time_s, "grid": opt.grid,
                   "mpg": conv_qs["mpg"] * conv_qs["fuel_kg"] / dp_fuel, "saving_pct": dp_saving,   # same trace
-                  "captured_pct": 100.0, "engine_starts": opt.engine_starts, "soc_value_kg": opt.soc_value_kg,
+                  "engine_starts": opt.engine_starts, "soc_value_kg": opt.soc_value_kg,
                   "restart_fuel_kg": prob.restart_fuel_kg, "restart_dsoc": prob.restart_dsoc,
                   "on_schedule": {"fuel_kg_uncorrected": on_schedule.fuel_kg, "soc_final": on_schedule.soc_final,
                                   "saving_pct": _saving(conv_sched["fuel_kg"], sched_fuel),
                                   "conventional_fuel_kg": conv_sched["fuel_kg"]}},
            "replay": {"fuel_kg": rep_s["fuel_kg"], "soc_final": rep.final_state["soc"], "mpg": rep_s["mpg"],
                       "saving_pct": _saving(conv_fwd["fuel_kg"], rep_s["fuel_kg"]),
-                      "captured_pct": 100.0 * _saving(conv_fwd["fuel_kg"], rep_s["fuel_kg"]) / dp_saving,
                       "wall_time_s": rep.meta["wall_time_s"],
                       "fuel_vs_dp_pct": 100.0 * (rep_s["fuel_kg"] / opt.fuel_kg - 1.0)},      # both uncorrected
            "strategies": {},
@@ -135,10 +190,11 @@ def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.
     for name, run in balanced["strategies"].items():
         summ = run["result"].summary()
         saving = _saving(conv_fwd["fuel_kg"], summ["fuel_kg"])
-        out["strategies"][name] = {"fuel_kg": summ["fuel_kg"], "captured_pct": 100.0 * saving / dp_saving,
-                                   "soc_final": run["raw"].final_state["soc"], "mpg": summ["mpg"],
+        out["strategies"][name] = {"fuel_kg": summ["fuel_kg"], "soc_final": run["raw"].final_state["soc"], "mpg": summ["mpg"],
                                    "saving_pct": saving, "wall_time_s": run["wall_time_s"],
                                    "correction_kg": run["result"].fuel_correction_kg, "s": run["s"]}
+    _shares(out, dp_saving, conv_fwd["fuel_kg"], conv_qs["fuel_kg"], opt.grid,
+            {"DP replayed": out["replay"], **out["strategies"]})
     out["conventional"]["rate_kg_per_MJ"] = rate * 1e6
     if keep_runs:
         out["_runs"] = {"dp": opt, "replay": rep, **{k: v["raw"] for k, v in balanced["strategies"].items()}}
@@ -150,7 +206,7 @@ def table_rows(out) -> list[list[str]]:
     def row(name, e, soc=True):
         return [name, f"{e['fuel_kg']:.4f}", f"{e['mpg']:.2f}",
                 "-" if "saving_pct" not in e else f"{e['saving_pct']:+.2f}",
-                "-" if "captured_pct" not in e else f"{e['captured_pct']:.0f}",
+                "-" if "captured_pct" not in e else "n/a" if e["captured_pct"] is None else f"{e['captured_pct']:.0f}",
                 f"{e['soc_final']:.3f}" if soc else "-",
                 f"{e['wall_time_s']:.3f}" if "wall_time_s" in e else "-"]
     c = out["conventional"]
@@ -166,9 +222,11 @@ HEADER = ["run", "fuel [kg]", "MPG", "saving [%]", "DP saving captured [%]", "fi
 
 
 def markdown_table(out) -> str:
-    """The table as Markdown (docs/OPTIMAL.md)."""
+    """The table as Markdown (docs/OPTIMAL.md), with the notes on its "captured" column below it."""
     lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in table_rows(out)])
+    notes = captured_notes(out)
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in table_rows(out)]
+                     + ([""] + [f"* {n}" for n in notes] if notes else []))
 
 
 def reproduce_section(results: dict, cycle) -> dict:
@@ -189,14 +247,14 @@ def reproduce_section(results: dict, cycle) -> dict:
     dp_saving = _saving(conv_qs, dp_fuel)
     rep = replay(veh, cycle, opt)
     rows = {"dp": {"fuel_kg": dp_fuel, "fuel_kg_uncorrected": opt.fuel_kg, "soc_initial": opt.soc_initial,
-                   "soc_final": opt.soc_final, "saving_pct": dp_saving, "captured_pct": 100.0,
+                   "soc_final": opt.soc_final, "saving_pct": dp_saving,
                    "wall_time_s": opt.wall_time_s, "grid": opt.grid},
             "replay": {"fuel_kg": rep.fuel_kg, "soc_initial": soc0, "soc_final": rep.final_state["soc"],
                        "saving_pct": _saving(conv.fuel_kg, rep.fuel_kg), "wall_time_s": rep.meta["wall_time_s"]},
             "paper": {"fuel_kg": isa.fuel_kg, "soc_initial": soc0, "soc_final": isa.final_state["soc"],
                       "saving_pct": _saving(conv.fuel_kg, isa.fuel_kg)},
             "conventional": {"fuel_kg": conv.fuel_kg, "fuel_kg_quasi_static": conv_qs}}
-    for key in ("replay", "paper"):
-        rows[key]["captured_pct"] = 100.0 * rows[key]["saving_pct"] / dp_saving
+    _shares(rows, dp_saving, conv.fuel_kg, conv_qs, opt.grid,
+            {"DP replayed": rows["replay"], "the paper's strategy": rows["paper"]})
     rows["trajectory"] = dp_m.dp_trajectory(opt)
     return rows

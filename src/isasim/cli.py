@@ -541,7 +541,8 @@ def build_parser() -> argparse.ArgumentParser:
                       "  isasim optimal --vehicle hmmwv-isa --cycle paper-combined --json --out opt\n\n"
                       "Columns: fuel [kg], MPG, saving against the conventional truck [%], the share of\n"
                       "the DP's saving captured [%] (n/a, with a note, when the DP's own saving is below\n"
-                      "1 %; above 100 % a note says why a run can beat the DP), final SOC, wall time [s].\n"
+                      "1 %; a note names the runs that save more than the DP and why they can), final\n"
+                      "SOC, wall time [s].\n"
                       "--out writes "
                       "DIR/optimal.json and DIR/figures/fig_optimal_soc_isa.png|svg.")
     p = sub.add_parser("optimal", formatter_class=_Formatter, help="dynamic-programming optimum against every strategy",

@@ -296,6 +296,21 @@ def test_reproduce(capsys, tmp_path):
     assert {p: p.stat().st_mtime_ns for p in out_dir.iterdir()} == mtimes
 
 
+def test_reproduce_help_gives_the_measured_cost_of_optimal(capsys):
+    """`reproduce --help` gave --optimal "0.2 s warm" (the one-state DP's figure; the default two-state DP
+    alone solves paper-combined in 1.5 s, and the step measured 3.0-5.2 s here): the warm figure it gives is at
+    least the DP's own benchmarked solve, and the help's words are those of docs/OPTIMAL.md."""
+    import re
+    assert main(["reproduce", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    said = re.search(r"--optimal also .*?\(([^()]*)\)", text).group(1)
+    warm = re.search(r"([0-9.]+)(?:-[0-9.]+)? s (?:more )?warm", said)
+    docs = " ".join((Path(__file__).resolve().parents[1] / "docs" / "OPTIMAL.md").read_text().split())
+    dp_solve = float(re.search(r"solves in \*\*([0-9.]+) / ([0-9.]+) s\*\*", docs).group(1))
+    assert warm and float(warm.group(1)) >= dp_solve, (said, dp_solve)
+    assert said.split(": docs/")[0] in docs, said
+
+
 def test_reproduce_force_and_default_dir(capsys, tmp_path, monkeypatch):
     """--force overwrites; the default directory is ./isasim-out (simulation stubbed out)."""
     calls = []

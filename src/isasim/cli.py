@@ -579,7 +579,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     p.add_argument("--optimal", action="store_true",
                    help="also the dynamic-programming optimum beside the hybrid: a report section and its figure "
-                        "(about 15 s more on a cold numba cache, 0.2 s warm)")
+                        "(about 3-5 s more warm, 23-31 s on an empty numba cache: docs/OPTIMAL.md)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser(

@@ -125,7 +125,7 @@ def reproduce(out_dir=DEFAULT_OUT_DIR, force=False, *, figures: bool = True, opt
     ``figures``: also draw the figures and write report.html.  ``optimal``: also the dynamic-
     programming optimum beside the hybrid (:func:`isasim.optimal.compare.reproduce_section`:
     summary.json's ``optimal``, the report's section and figure; opt-in, as it compiles the DP and
-    the replay, about 15 s on a cold cache, 0.2 s warm).  ``log(text)`` receives
+    the replay: about 3-5 s warm, 23-31 s on an empty numba cache, docs/OPTIMAL.md).  ``log(text)`` receives
     progress text (default: written to ``sys.stderr``).  Raises :class:`InputError` if
     an output file exists and ``force`` is false, or ``out_dir`` cannot be created or
     written; nothing is written then.

@@ -234,9 +234,10 @@ def reproduce_section(results: dict, cycle) -> dict:
     "How far from the optimum"): DP along the ``isa`` run's trace from its initial SOC, corrected at its
     Table 3 rate; the replay; the paper's strategy (the ``isa`` run, Table 2's); savings against the
     conventional run (the DP's against the quasi-static conventional truck on that run's trace).
-    Costs one quasi-static run, the DP and one forward run, about 1.7 s in all (the two-state DP 1.5 s of
-    it), plus their compilation on a cold cache (14 s measured with the one-state DP, the two-state DP's
-    kernel 8.6 s more: why it is opt-in).  Returns plain values (summary.json's ``optimal``)."""
+    Costs one quasi-static run, the DP and one forward run: 3.0-5.2 s measured warm on a shared two-core
+    machine (most of it the two-state DP's solve, 1.5-1.7 s on a quiet one), 27-31 s on an empty numba
+    cache, which compiles them (docs/OPTIMAL.md, "In the report": why it is opt-in).  Returns plain
+    values (summary.json's ``optimal``)."""
     isa, conv = results["isa"], results["conventional"]
     veh = isa.vehicle
     soc0 = isa.initial_state["soc"]

@@ -309,6 +309,18 @@ def test_fig15_caption_follows_the_runs_charge_balance(isa):
     assert "its fuel is not corrected." in text
 
 
+def test_optimal_figure_legend_gives_the_paper_runs_own_initial_soc(isa):
+    """fig_optimal's legend said "from 50 %" whatever the run's initial SOC; it quotes the run's."""
+    from dataclasses import replace
+    from isasim.plots.optimal import fig_optimal
+    n = int(s(isa, "time_s")[-1])
+    trajectory = {"dt_s": 1.0, "soc": np.full(n + 1, 0.6), "isa_torque_Nm": np.zeros(n)}
+    moved = replace(isa, series={**isa.series, "soc": isa.series["soc"] + 0.1123})
+    labels = legend_labels(fig_optimal(trajectory, moved))
+    assert "paper's strategy (forward, from 61 %, as run)" in labels, labels
+    assert "paper's strategy (forward, from 50 %, as run)" in legend_labels(fig_optimal(trajectory, isa))
+
+
 # ------------------------------------------------------------------ energy and Table 3
 def test_energy_flow(conv, isa):
     fig = energy_flow({"conventional": conv, "isa": isa})

@@ -332,6 +332,11 @@ def test_optimal_section(optimal_page, tmp_path):
     assert '<h2 id="optimal">' in page and 'href="#optimal"' in page and 'id="fig_optimal_soc_isa"' in page
     assert f"{opt['dp']['fuel_kg']:.4f}" in page and f"{opt['paper']['captured_pct']:.0f}" in page
     assert opt["dp"]["soc_final"] >= opt["dp"]["soc_initial"] - 1e-9
+    # the figure's caption does not call the paper's run charge-balanced: its SOC (drawn) moved
+    assert abs(opt["paper"]["soc_final"] - opt["paper"]["soc_initial"]) > 0.005
+    start = page.index('<figure id="fig_optimal_soc_isa">')
+    caption = html.unescape(page[page.index("<figcaption>", start):page.index("</figcaption>", start)])
+    assert "charge-balanced forward" not in caption and "its SOC as run" in caption
     assert opt["dp"]["fuel_kg"] < opt["conventional"]["fuel_kg_quasi_static"]        # something was saved
     assert len(opt["trajectory"]["soc"]) == len(opt["trajectory"]["isa_torque_Nm"]) + 1
     result, console = browser_check(page, tmp_path)

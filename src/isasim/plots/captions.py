@@ -43,9 +43,10 @@ REPRODUCE_STEMS = tuple(CAPTIONS)
 #: The figure of ``isasim reproduce --optimal`` (drawn in the report's section "How far from the optimum").
 OPTIMAL_CAPTIONS = {
     "fig_optimal_soc_isa": "The dynamic-programming optimum (quasi-static model along the hybrid's forward "
-                           "trace, charge-sustaining) against the paper's strategy (the charge-balanced forward "
-                           "run): SOC (top) and ISA crank torque (bottom; the strategy's as its mean over each "
-                           "1 s step of the DP).",
+                           "trace, charge-sustaining) against the paper's strategy (the Table 2 hybrid's forward "
+                           "run, its SOC as run; the table's fuel is its fuel corrected to zero battery energy "
+                           "change where the run did not end at its initial SOC): SOC (top) and ISA crank torque "
+                           "(bottom; the strategy's as its mean over each 1 s step of the DP).",
 }
 OPTIMAL_STEMS = tuple(OPTIMAL_CAPTIONS)
 

@@ -24,9 +24,9 @@ def fig_optimal(trajectory, paper, replayed=None):
     n = len(isa_dp)
     t_dp = keep(fig, "dp_time_s", np.arange(n + 1) * step)
     ax_soc.plot(t_dp, 100.0 * keep(fig, "dp_soc", trajectory["soc"]), color="k", lw=1.2, label="dynamic programming")
-    ax_soc.plot(keep(fig, "paper_time_s", series(paper, "time_s")),
-                100.0 * keep(fig, "paper_soc", series(paper, "soc")), color=COLOURS["isa"], lw=1.0,
-                label="paper's strategy (forward, from 50 %, as run)")
+    paper_soc = keep(fig, "paper_soc", series(paper, "soc"))
+    ax_soc.plot(keep(fig, "paper_time_s", series(paper, "time_s")), 100.0 * paper_soc, color=COLOURS["isa"], lw=1.0,
+                label=f"paper's strategy (forward, from {100.0 * paper_soc[0]:.0f} %, as run)")
     if replayed is not None:
         ax_soc.plot(keep(fig, "replay_time_s", series(replayed, "time_s")),
                     100.0 * keep(fig, "replay_soc", series(replayed, "soc")), color="tab:purple", lw=0.8, ls="--",

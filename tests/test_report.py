@@ -332,6 +332,9 @@ def test_optimal_section(optimal_page, tmp_path):
     assert '<h2 id="optimal">' in page and 'href="#optimal"' in page and 'id="fig_optimal_soc_isa"' in page
     assert f"{opt['dp']['fuel_kg']:.4f}" in page and f"{opt['paper']['captured_pct']:.0f}" in page
     assert opt["dp"]["soc_final"] >= opt["dp"]["soc_initial"] - 1e-9
+    grid = opt["dp"]["grid"]            # the grid as solved: the default pack's DP has a polarization voltage too
+    assert grid["vp_points"] > 1 and (f"{grid['soc_points']} SOC points x {grid['vp_points']} polarization-voltage "
+                                      f"points x {grid['levels']} ISA torque levels") in page
     # the figure's caption does not call the paper's run charge-balanced: its SOC (drawn) moved
     assert abs(opt["paper"]["soc_final"] - opt["paper"]["soc_initial"]) > 0.005
     start = page.index('<figure id="fig_optimal_soc_isa">')

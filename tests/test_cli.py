@@ -155,6 +155,21 @@ def test_bad_csv(capsys, tmp_path):
     assert out == ""
 
 
+def test_csv_columns_not_read(capsys, tmp_path):
+    """A column isasim does not read is named on stderr; a grade it cannot read is an error,
+    not a flat road (the review's route: grade_pct renamed to grade gave 13 % less fuel)."""
+    route = "time_s,speed_mph,{}\n0,0,0\n20,30,3\n60,30,3\n80,0,0\n"
+    extra, grade = tmp_path / "extra.csv", tmp_path / "grade.csv"
+    extra.write_text(route.format("note"))
+    grade.write_text(route.format("grade"))
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", str(extra), "--json"])
+    err = capsys.readouterr().err
+    assert code == 0 and f"isasim: warning: {extra}: line 1: column note ignored" in err
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", str(grade), "--json"])
+    out, _ = assert_input_error(code, capsys.readouterr(), f"{grade}: line 1, column grade: expected", "grade_pct")
+    assert out == ""
+
+
 def test_bad_toml_key(capsys, tmp_path, short_cycle):
     bad = tmp_path / "truck.toml"
     bad.write_text('extends = "hmmwv"\n\n[body]\ndrag_aera_m2 = 3.0\n')
@@ -195,6 +210,51 @@ def test_dt_out_of_range_names_the_option_and_the_model(capsys, short_cycle, mod
     code = main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--model", model, "--dt", dt])
     err = capsys.readouterr().err
     assert code == 2 and f"--dt {dt}: {words}" in err and "dt_s" not in err
+
+
+def test_run_sample_dt_sets_the_output_interval_not_the_answer(capsys, short_cycle, tmp_path):
+    code, out, err = run_json(capsys, "--cycle", short_cycle, "--sample-dt", "1", "--out", str(tmp_path / "a"))
+    assert code == 0, err
+    code, ref, err = run_json(capsys, "--cycle", short_cycle)
+    assert code == 0, err
+    assert json.loads(out)["fuel_kg"] == json.loads(ref)["fuel_kg"]
+    res = isasim.Result.load(tmp_path / "a")
+    assert res.meta["sample_dt_s"] == 1.0 and len(res.series["time_s"]) == 91     # 90 intervals and the end
+
+
+def test_too_many_output_rows_advise_an_option_that_works(capsys, short_cycle, monkeypatch):
+    """The advice of the output-row limit is an option of 'isasim run', and following it works."""
+    import isasim.simulation.simulate as sim
+    monkeypatch.setattr(sim, "MAX_SAMPLES", 200)          # 90 s at 0.1 s is 900 rows
+    code, _, err = run_json(capsys, "--cycle", short_cycle)
+    assert code == 2 and "isasim run --sample-dt 0.46" in err, err
+    code, _, err = run_json(capsys, "--cycle", short_cycle, "--sample-dt", "0.46")
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--sample-dt", "abc"], "--sample-dt abc: expected an output interval in seconds, e.g. 0.1"),
+    (["--sample-dt", "0"], "--sample-dt 0: expected a positive output interval in seconds, e.g. 0.1"),
+    (["--sample-dt", "nan"], "--sample-dt nan: expected a positive output interval"),
+    (["--sample-dt", "0.01"], "sample_dt_s = 0.01 s (isasim run --sample-dt): expected an output interval "
+                              "from the time step (0.02 s) to the schedule's duration (90 s)"),
+    (["--sample-dt", "1", "--model", "quasi-static"], "--sample-dt: the quasi-static model records one row "
+                                                       "per time step (--dt)"),
+])
+def test_bad_sample_dt(capsys, short_cycle, argv, words):
+    code = main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, *argv])
+    assert_input_error(code, capsys.readouterr(), words)
+
+
+def test_a_file_where_a_saved_directory_is_expected(capsys, tmp_path):
+    path = tmp_path / "route.csv"
+    path.write_text("time_s,speed_mph\n0,0\n1,0\n")
+    code = main(["plot", str(path)])
+    assert_input_error(code, capsys.readouterr(), f"{path}: is a file; expected a directory written by "
+                       "'isasim run --out', 'isasim reproduce' or 'isasim sweep'")
+    for load, words in ((isasim.Result.load, "a run directory"), (isasim.load_sweep, "a sweep directory")):
+        with pytest.raises(isasim.InputError, match=f"^{path}: is a file; expected {words}"):
+            load(path)
 
 
 def test_usage_errors_exit_2(capsys):
@@ -294,6 +354,21 @@ def test_reproduce(capsys, tmp_path):
     assert_input_error(main(["reproduce", "--out", str(out_dir)]), capsys.readouterr(),
                        "already exists")
     assert {p: p.stat().st_mtime_ns for p in out_dir.iterdir()} == mtimes
+
+
+def test_reproduce_help_gives_the_measured_cost_of_optimal(capsys):
+    """`reproduce --help` gave --optimal "0.2 s warm" (the one-state DP's figure; the default two-state DP
+    alone solves paper-combined in 1.5 s, and the step measured 3.0-5.2 s here): the warm figure it gives is at
+    least the DP's own benchmarked solve, and the help's words are those of docs/OPTIMAL.md."""
+    import re
+    assert main(["reproduce", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    said = re.search(r"--optimal also .*?\(([^()]*)\)", text).group(1)
+    warm = re.search(r"([0-9.]+)(?:-[0-9.]+)? s (?:more )?warm", said)
+    docs = " ".join((Path(__file__).resolve().parents[1] / "docs" / "OPTIMAL.md").read_text().split())
+    dp_solve = float(re.search(r"solves in \*\*([0-9.]+) / ([0-9.]+) s\*\*", docs).group(1))
+    assert warm and float(warm.group(1)) >= dp_solve, (said, dp_solve)
+    assert said.split(": docs/")[0] in docs, said
 
 
 def test_reproduce_force_and_default_dir(capsys, tmp_path, monkeypatch):
@@ -413,6 +488,22 @@ def test_map_out_writes_json_and_fig1_and_never_overwrites(capsys, tmp_path):
     assert (out / "map.json").read_bytes() == before
     assert main(["map", "--vehicle", "hmmwv", "--out", str(out), "--force"]) == 0    # replaced as a whole
     assert json.loads((out / "map.json").read_text())["vehicle"] == "hmmwv"
+
+
+def test_force_says_it_replaces_the_whole_directory(capsys, short_cycle, tmp_path):
+    """--force replaces --out as a whole (docs/OUTPUT.md section 2): a map written over a saved run
+    leaves no run files.  The help of each command with --out and the refusal without --force say so
+    (they said "overwrite existing files in --out")."""
+    out = tmp_path / "o"
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["map", "--vehicle", "hmmwv", "--out", str(out)]) == 2
+    assert f"to replace {out} as a whole" in capsys.readouterr().err
+    assert main(["map", "--vehicle", "hmmwv", "--out", str(out), "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["figures", "map.json"]
+    for command in ("run", "map", "optimal", "reproduce"):
+        assert main([command, "--help"]) == 0
+        assert "the whole directory" in " ".join(capsys.readouterr().out.split()), command
 
 
 def test_a_closed_pipe_is_not_a_traceback():

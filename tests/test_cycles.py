@@ -1,12 +1,15 @@
 """Tests for isasim.cycles: packaged schedules, user CSV parsing, validation."""
+import dataclasses
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from isasim.cycles import PACKAGED_CYCLES, Cycle, list_cycles, load_cycle
-from isasim.errors import InputError
+from isasim.errors import InputError, InputWarning
+from isasim.simulation.simulate import simulate
 from isasim.units import MPH_TO_M_S
 
 
@@ -115,10 +118,27 @@ def test_grade_pct_converted(tmp_path):
     assert not c.grade_rad.flags.writeable
 
 
-def test_extra_columns_ignored_and_header_spaces(tmp_path):
-    p = write(tmp_path, "# c\n\nTime_s, note ,speed_mph\n0,hi,0\n1,,10\n")
-    c = load_cycle(p)
+def test_extra_columns_ignored_with_a_warning_and_header_spaces(tmp_path):
+    p = write(tmp_path, "# c\n\nTime_s, note ,speed_mph,\n0,hi,0,\n1,,10,\n")
+    with pytest.warns(InputWarning) as caught:
+        c = load_cycle(p)
     np.testing.assert_allclose(c.speed_m_s, [0.0, 10 * MPH_TO_M_S])
+    assert [str(w.message) for w in caught] == [
+        f"{p}: line 3: columns note, 4 (no name) ignored: isasim reads time_s, speed_mph only"]
+
+
+def test_only_the_columns_read_give_no_warning(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_cycle(write(tmp_path, "time_s,speed_mph,grade_pct\n0,0,0\n1,1,1\n"))
+
+
+@pytest.mark.parametrize("column", ["grade", "grade_deg", "Slope", "speed_xyz", "time_min",
+                                    "elevation_m", "altitude_ft", "speed (mph)"])
+def test_a_known_quantity_in_a_unit_not_read_is_refused(tmp_path, column):
+    """A grade (or time, speed) column isasim does not read is an error, not a flat road."""
+    raises(write(tmp_path, f"# x\ntime_s,speed_mph,{column}\n0,0,1\n1,1,1\n"), "line 2",
+           f"column {column.lower()}", "time_s", "speed_mph, speed_m_s, speed_km_h", "grade_pct")
 
 
 def test_time_may_start_after_zero(tmp_path):
@@ -230,6 +250,25 @@ def test_not_utf8(tmp_path):
 
 def test_directory_is_not_a_file(tmp_path):
     raises(tmp_path, "is a directory")
+
+
+@pytest.mark.parametrize("model", ["forward", "quasi-static"])
+def test_a_schedule_not_at_rest_is_named_by_file_line_and_unit(tmp_path, model):
+    """It loads (a schedule may be inspected), but a run refuses it in the file's own terms."""
+    p = write(tmp_path, "# moving\ntime_s,speed_mph\n0,10\n10,0\n")
+    cycle = load_cycle(p)
+    with pytest.raises(InputError) as info:
+        simulate("hmmwv", cycle, model=model)
+    assert str(info.value) == (f"{p}: line 3, column speed_mph: expected 0 on the first data row "
+                               "(a run starts at rest), found 10")
+
+
+def test_a_cycle_not_at_rest_is_named_by_field_and_index():
+    moving = Cycle("x", [0, 10], [0, 0])
+    for cycle in (Cycle("x", [0, 10], [4.5, 0]), dataclasses.replace(moving, speed_m_s=[4.5, 0])):
+        with pytest.raises(InputError, match=r"^cycle 'x': speed_m_s\[0\]: expected 0 \(a run starts "
+                                             r"at rest\), found 4\.5$"):
+            simulate("hmmwv", cycle)
 
 
 def test_str_path_works(tmp_path):

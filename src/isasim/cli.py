@@ -36,11 +36,14 @@ with interrupts.guard():
                             protocol_lines, reproduce, table2_rows, table3_rows)
     from .simulation import storage
     from .simulation.quasi_static import DEFAULT_DT_S as QS_DT_S, DT_MAX_S as QS_DT_MAX_S, DT_MIN_S as QS_DT_MIN_S
-    from .simulation.simulate import DEFAULT_DT_S, DT_MAX_S, DT_MIN_S, MODELS, simulate
+    from .simulation.simulate import DEFAULT_DT_S, DT_MAX_S, DT_MIN_S, MAX_SAMPLES, MODELS, SAMPLE_DT_S, simulate
     from .strategies.ecms import S_LIMIT as ECMS_S_LIMIT
     from .vehicle import list_vehicles, load_vehicle
 
 MAP_NAME = "map.json"   # written by ``isasim map --out``
+#: The output directory commands' --force: the directory is written as a whole (docs/OUTPUT.md section 2).
+FORCE_HELP = ("replace --out if it already holds isasim output: the whole directory, whatever run, map, "
+              "optimal or reproduce output it holds (a directory with other files is never replaced)")
 EXIT_OK = 0
 EXIT_INPUT = 2
 EXIT_INVALID = 3      # the run finished but its result is physically invalid (see simulation/checks.py)
@@ -51,6 +54,7 @@ EXIT_INTERRUPTED = interrupts.EXIT_INTERRUPTED    # Ctrl-C
 # ------------------------------------------------------------------ commands
 def cmd_run(args) -> int:
     dt = None if args.dt is None else _parse_dt(args.dt, args.model)
+    sampling = {} if args.sample_dt is None else {"sample_dt_s": _parse_sample_dt(args.sample_dt, args.model)}
     if args.plot and args.out is None:
         raise InputError("--plot needs --out DIR (the figures are written to DIR/figures)")
     if args.out is not None:
@@ -61,7 +65,7 @@ def cmd_run(args) -> int:
     vehicle = load_vehicle(args.vehicle)
     cycle = load_cycle(args.cycle, format=args.format)
     start = time.perf_counter()
-    result = _simulate_run(args, vehicle, cycle, dt)
+    result = _simulate_run(args, vehicle, cycle, dt, sampling)
     elapsed = time.perf_counter() - start
     summary = jsonable(result.summary())
     if args.out is not None:
@@ -87,8 +91,9 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
-def _simulate_run(args, vehicle, cycle, dt):
-    """One run with the hybrid options of ``isasim run`` applied."""
+def _simulate_run(args, vehicle, cycle, dt, sampling):
+    """One run with the hybrid options of ``isasim run`` applied (``sampling``: simulate's
+    ``sample_dt_s``, if given)."""
     given = {"--strategy": args.strategy != "paper", "--ecms-s": args.ecms_s is not None,
              "--no-shutoff": args.no_shutoff, "--no-regen": args.no_regen, "--no-load-point": args.no_load_point,
              "--initial-soc": args.initial_soc is not None, "--charge-balance": args.charge_balance}
@@ -102,7 +107,7 @@ def _simulate_run(args, vehicle, cycle, dt):
         if hybrid_opts:
             raise InputError(f"{', '.join(hybrid_opts)}: {'needs' if len(hybrid_opts) == 1 else 'need'} a hybrid "
                              f"vehicle (one with an ISA, e.g. hmmwv-isa); {vehicle.name} has none")
-        return simulate(vehicle, cycle, dt_s=dt, model=args.model)
+        return simulate(vehicle, cycle, dt_s=dt, model=args.model, **sampling)
     if args.model != "forward":
         if hybrid_opts:
             raise InputError(f"--model quasi-static runs the hybrid with the ISA idle (zero torque): "
@@ -114,8 +119,8 @@ def _simulate_run(args, vehicle, cycle, dt):
     if args.charge_balance:
         if args.initial_soc is not None:
             raise InputError("--initial-soc and --charge-balance exclude each other (the balance searches it)")
-        return simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt)
-    return simulate(vehicle, cycle, strategy, dt_s=dt, initial_soc=args.initial_soc)
+        return simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt, **sampling)
+    return simulate(vehicle, cycle, strategy, dt_s=dt, initial_soc=args.initial_soc, **sampling)
 
 
 def _strategy_of(args):
@@ -197,7 +202,7 @@ def cmd_map(args) -> int:
 
 
 def cmd_optimal(args) -> int:
-    from .optimal.compare import HEADER, OPTIMAL_FIGURE, OPTIMAL_NAME, optimal_comparison, table_rows
+    from .optimal.compare import HEADER, OPTIMAL_FIGURE, OPTIMAL_NAME, captured_notes, optimal_comparison, table_rows
     out_dir = Path(args.out) if args.out else None
     names = [OPTIMAL_NAME, f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.png", f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.svg"]
     if out_dir is not None:
@@ -222,6 +227,8 @@ def cmd_optimal(args) -> int:
         print(f"{vehicle.name} on {cycle.name} (DP grid: {report['dp']['grid']['soc_points']} SOC points x "
               f"{report['dp']['grid']['levels']} ISA torque levels, {report['dp']['grid']['dt_s']:g} s steps)")
         print(format_table([HEADER] + table_rows(report)))
+        for note in captured_notes(report):
+            print(f"note: {note}")
     if out_dir is not None:
         _note(f"wrote {out_dir / OPTIMAL_NAME} and the figure {OPTIMAL_FIGURE} (PNG and SVG) "
               f"into {out_dir / FIGURES_DIR}")
@@ -359,6 +366,21 @@ def _parse_dt(text: str, model: str = "forward") -> float:
     return dt
 
 
+def _parse_sample_dt(text: str, model: str) -> float:
+    """``--sample-dt`` as a positive number of seconds (its range, from the time step to the
+    schedule's duration, is :func:`simulate`'s to check, which names the option)."""
+    if model != "forward":
+        raise InputError(f"--sample-dt: the {model} model records one row per time step (--dt)")
+    example = f"in seconds, e.g. {SAMPLE_DT_S:g}"
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"--sample-dt {text}: expected an output interval {example}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"--sample-dt {text}: expected a positive output interval {example}")
+    return value
+
+
 def _num(value, fmt: str) -> str:
     return "n/a" if value is None else format(value, fmt)
 
@@ -440,8 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
                "  isasim run --vehicle hmmwv --cycle paper-combined --out results/ --force\n"
                "  isasim run --vehicle hmmwv-isa --cycle udds --out results/ --plot\n\n"
                "--out saves the run into DIR: summary.json, timeseries.parquet and result.json\n"
-               "(--plot: and the figures in DIR/figures); existing files are only overwritten\n"
-               "with --force.  See 'isasim vehicles' and 'isasim cycles' for the packaged names.")
+               "(--plot: and the figures in DIR/figures); an existing DIR is only replaced,\n"
+               "as a whole, with --force.  See 'isasim vehicles' and 'isasim cycles' for the packaged names.")
     p.add_argument("--vehicle", required=True, metavar="NAME_OR_TOML",
                    help="packaged vehicle name or path to a vehicle TOML file")
     p.add_argument("--cycle", required=True, metavar="NAME_OR_FILE",
@@ -452,6 +474,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: %(default)s; docs/FORMATS.md)")
     p.add_argument("--dt", metavar="SECONDS", help=f"time step [s]: forward model from {DT_MIN_S:g} to {DT_MAX_S:g} "
                    f"(default {DEFAULT_DT_S:g}); quasi-static from {QS_DT_MIN_S:g} to {QS_DT_MAX_S:g} (default {QS_DT_S:g})")
+    p.add_argument("--sample-dt", metavar="SECONDS",
+                   help=f"output interval [s] of the time series (forward model): from the time step to the "
+                        f"schedule's duration, rounded to whole steps (default {SAMPLE_DT_S:g}; at most "
+                        f"{MAX_SAMPLES:,} rows a run); the totals do not depend on it")
     p.add_argument("--model", choices=MODELS, default="forward",
                    help="forward-dynamic (a driver follows the schedule) or quasi-static (backward from the "
                         "schedule, docs/QUASI_STATIC.md; a hybrid runs with its ISA idle, the pack carrying the "
@@ -462,7 +488,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save the run into DIR (summary.json, timeseries.parquet, result.json)")
     p.add_argument("--plot", action="store_true",
                    help="also draw the figures of this run into DIR/figures (needs --out)")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     h = p.add_argument_group("hybrid vehicles (power management: the paper's by default)")
     h.add_argument("--strategy", choices=("paper", "ecms", "aecms", "rule"), default="paper",
                    help="power management: the paper's rule, ECMS, adaptive ECMS, or the rule-based baseline "
@@ -476,7 +502,10 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--initial-soc", type=_parse_soc, metavar="FRACTION",
                    help="initial state of charge, inside the battery's SOC window (default: the vehicle file's)")
     h.add_argument("--charge-balance", action="store_true",
-                   help="search the initial SOC so that the run ends where it started (within 0.5 %%)")
+                   help="search the initial SOC so that the run ends where it started (within 0.5 %%); where "
+                        "no SOC inside the window does (a strategy that charges toward a target of its own, as "
+                        "the paper's does), correct the fuel to no net battery energy (SAE J1711) instead; the "
+                        "summary's charge_balance line says which")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -528,7 +557,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="packaged vehicle name or path to a vehicle TOML file")
     p.add_argument("--json", action="store_true", help="print the map as one JSON object on stdout")
     p.add_argument("--out", metavar="DIR", help="write map.json and Fig. 1 into DIR")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.set_defaults(func=cmd_map)
 
     optimal_help = ("How good is each power-management strategy: the fuel-optimal charge-sustaining run by "
@@ -538,7 +567,10 @@ def build_parser() -> argparse.ArgumentParser:
     optimal_epilog = ("examples:\n  isasim optimal --vehicle hmmwv-isa --cycle udds\n"
                       "  isasim optimal --vehicle hmmwv-isa --cycle paper-combined --json --out opt\n\n"
                       "Columns: fuel [kg], MPG, saving against the conventional truck [%], the share of\n"
-                      "the DP's saving captured [%], final SOC, wall time [s].  --out writes\n"
+                      "the DP's saving captured [%] (n/a, with a note, when the DP's own saving is below\n"
+                      "1 %; a note names the runs that save more than the DP and why they can), final\n"
+                      "SOC, wall time [s].\n"
+                      "--out writes "
                       "DIR/optimal.json and DIR/figures/fig_optimal_soc_isa.png|svg.")
     p = sub.add_parser("optimal", formatter_class=_Formatter, help="dynamic-programming optimum against every strategy",
                        description=_wrap(optimal_help), epilog=optimal_epilog)
@@ -557,7 +589,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="DP polarization-voltage grid points with --dp-battery rc (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print the comparison as one JSON object on stdout")
     p.add_argument("--out", metavar="DIR", help="write optimal.json and the SOC / ISA torque figure into DIR")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.set_defaults(func=cmd_optimal)
 
     p = sub.add_parser(
@@ -568,13 +600,13 @@ def build_parser() -> argparse.ArgumentParser:
                           "with the paper, and draw the paper's figures into a self-contained HTML report."),
         epilog="example:\n  isasim reproduce --out results\n\n"
                "Writes DIR/runs/<run>/ (each run saved as by 'isasim run --out'),\n"
-               "DIR/figures/*.png|svg, DIR/report.html and DIR/summary.json; existing files\n"
-               "are only overwritten with --force.")
+               "DIR/figures/*.png|svg, DIR/report.html and DIR/summary.json; an existing DIR\n"
+               "is only replaced, as a whole, with --force.")
     p.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR", help="output directory (default: %(default)s)")
-    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--optimal", action="store_true",
                    help="also the dynamic-programming optimum beside the hybrid: a report section and its figure "
-                        "(about 15 s more on a cold numba cache, 0.2 s warm)")
+                        "(about 3-5 s more warm, 23-31 s on an empty numba cache: docs/OPTIMAL.md)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser(

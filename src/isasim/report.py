@@ -18,7 +18,7 @@ from pathlib import Path
 
 from . import __version__
 from .io import write_files
-from .plots.captions import CAPTIONS, OPTIMAL_CAPTIONS
+from .plots.captions import CAPTIONS, OPTIMAL_CAPTIONS, captions_for
 from .reproduce import RUNS, table2_rows, table3_rows
 from .vehicle import HYBRID_SCHEMA, SCHEMA, source_files
 
@@ -231,7 +231,9 @@ def _parameters_html(results) -> str:
 
 def _optimal_html(opt: dict, figures: dict) -> list[str]:
     """The section "How far from the optimum" (``isasim reproduce --optimal``, docs/OPTIMAL.md)."""
+    from .optimal.compare import captured_notes
     grid = opt["dp"]["grid"]
+    vp = f" x {grid['vp_points']} polarization-voltage points" if grid.get("vp_points") else ""
     rows = [["run", "fuel [kg]", "saving [%]", "DP saving captured [%]", "initial SOC", "final SOC"]]
     rows.append(["conventional (forward)", f"{opt['conventional']['fuel_kg']:.4f}", "-", "-", "-", "-"])
     rows.append(["conventional (quasi-static, forward trace)", f"{opt['conventional']['fuel_kg_quasi_static']:.4f}",
@@ -239,16 +241,18 @@ def _optimal_html(opt: dict, figures: dict) -> list[str]:
     for key, label in (("dp", "dynamic programming (quasi-static)"), ("replay", "DP replayed (forward)"),
                        ("paper", "paper's strategy (forward, Table 2)")):
         e = opt[key]
-        rows.append([label, f"{e['fuel_kg']:.4f}", f"{e['saving_pct']:+.2f}", f"{e['captured_pct']:.0f}",
+        share = e.get("captured_pct")
+        rows.append([label, f"{e['fuel_kg']:.4f}", f"{e['saving_pct']:+.2f}", "n/a" if share is None else f"{share:.0f}",
                      f"{e['soc_initial']:.3f}", f"{e['soc_final']:.3f}"])
     parts = ['<h2 id="optimal">How far from the optimum</h2>', _table(rows),
              '<p class="small">Dynamic programming on the quasi-static model along the speed the hybrid drove '
-             f"(its gears and lock-up replayed), {grid['soc_points']} SOC points x {grid['levels']} ISA torque "
+             f"(its gears and lock-up replayed), {grid['soc_points']} SOC points{vp} x {grid['levels']} ISA torque "
              f"levels x engine on/off, {grid['dt_s']:g} s steps, final SOC at least the initial (solved in "
              f"{opt['dp']['wall_time_s']:.2f} s); the DP's and the hybrid's fuel corrected to zero battery "
              "energy change at the Table 3 rate; its saving against the quasi-static conventional truck on that "
              "truck's own trace, the forward runs' against the forward conventional run. "
              "<code>isasim optimal</code> adds ECMS, A-ECMS and the rule baseline (docs/OPTIMAL.md).</p>"]
+    parts += [f'<p class="small">Note: {_e(note)}.</p>' for note in captured_notes(opt)]
     for stem, caption in OPTIMAL_CAPTIONS.items():
         png = next((Path(p) for p in figures.get(stem, []) if str(p).endswith(".png")), None)
         if png is not None:
@@ -287,13 +291,14 @@ def render_html(report: dict, results: dict, figures: dict) -> str:
              "path (belt alternator replaced by the ISA) and the added hardware are rows of their own, in no share. "
              f"Protocol: {_e(report.get('table3', {}).get('protocol') or 'n/a')}.</p></div></div>",
              '<h2 id="figures">Figures</h2>']
+    captions = captions_for(results)
     for stem in list(CAPTIONS) + [s for s in figures if s not in CAPTIONS and s not in OPTIMAL_CAPTIONS]:
         if stem not in figures:
             continue
         png = next((Path(p) for p in figures[stem] if str(p).endswith(".png")), None)
         if png is None:
             continue
-        parts.append(f'<figure id="{_e(stem)}">{_img(png)}<figcaption>{_e(CAPTIONS.get(stem, stem))}'
+        parts.append(f'<figure id="{_e(stem)}">{_img(png)}<figcaption>{_e(captions.get(stem, stem))}'
                      "</figcaption></figure>")
     if report.get("optimal"):
         parts += _optimal_html(report["optimal"], figures)

@@ -261,6 +261,12 @@ def test_vehicle_empty(capsys, name):
     assert f"empty vehicle name {name!r}: expected one of hmmwv" in err and "directory" not in err, err
 
 
+def test_a_packaged_vehicle_name_with_spaces_or_capitals_is_that_vehicle():
+    """As a packaged schedule's name is (' UDDS '): ' hmmwv-isa ' said 'no such file'."""
+    assert isasim.load_vehicle(" HMMWV-isa ").name == isasim.load_vehicle("hmmwv-isa").name == "hmmwv-isa"
+    assert isasim.load_cycle(" UDDS ").name == "udds"
+
+
 def test_a_converter_too_stiff_for_the_time_step_is_refused():
     """capacity_factor_scale 0.06 made the explicit crank step unstable (crank speed 2.5e10 rad/s,
     pack at -147 V per module in an invalid run): refused before any work, naming the key and the

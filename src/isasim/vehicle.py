@@ -277,8 +277,8 @@ def _resolve(name_or_path) -> Path:
     if not key.strip():
         raise InputError(f"empty vehicle name {key!r}: expected one of {', '.join(PACKAGED_VEHICLES)} "
                          "or a vehicle TOML file path")
-    if key.lower() in PACKAGED_VEHICLES:
-        return _packaged_path(key.lower())
+    if key.strip().lower() in PACKAGED_VEHICLES:          # (as a schedule's name: spaces and case aside)
+        return _packaged_path(key.strip().lower())
     path = Path(key)
     if path.is_file():
         return path

@@ -100,3 +100,25 @@ def test_best_designs_table_names_the_vehicle_and_shows_the_fuel_once():
     assert [r[1] for r in rows[1:]] == ["b", "a", "b"]                   # least fuel first
     one = best_rows(df[df["sweep_vehicle"] == "b"])
     assert one[0] == ["schedule", "isa.power_max_kW", "fuel [kg]"]
+
+
+
+def test_best_designs_by_fuel_rank_each_schedule_apart_and_say_so():
+    """Without a baseline the table ranks by fuel [kg], which compares runs of one schedule only: the
+    best of each schedule (udds's five all ranked above nycc's before), under a line that says what is
+    ranked and how many runs are left out (an untitled top 5 of 12 before)."""
+    import pandas as pd
+    from isasim.cli import format_sweep
+    from isasim.sweeps.report import best_rows
+    fuel = [0.30 + 0.01 * i for i in range(6)] + [1.10 + 0.01 * i for i in range(6)]
+    df = pd.DataFrame({"role": ["design"] * 12, "status": ["ok"] * 12, "sweep_cycle": ["nycc"] * 6 + ["udds"] * 6,
+                       "sweep_vehicle": ["a"] * 12, "isa.power_max_kW": [float(i % 6) for i in range(12)],
+                       "fuel_kg": fuel[6:] + fuel[:6], "fuel_saving_pct": [float("nan")] * 12})
+    df.attrs["sweep"] = {"parameters": ["isa.power_max_kW"]}
+    rows = best_rows(df, 2)
+    assert [(r[0], r[-1]) for r in rows[1:]] == [("udds", "0.3000"), ("udds", "0.3100"),
+                                                 ("nycc", "1.1000"), ("nycc", "1.1100")]
+    text = format_sweep(df)
+    assert text.splitlines()[0].startswith("the best 10 of 12 design runs by fuel, each schedule apart")
+    df["fuel_saving_pct"] = [float(i) for i in range(12)]             # a saving compares across schedules
+    assert format_sweep(df).splitlines()[0].startswith("the best 5 of 12 design runs by fuel saving vs baseline (")

@@ -274,12 +274,18 @@ def cmd_sweep(args) -> int:
 
 
 def format_sweep(df) -> str:
-    """The sweep's best designs (by fuel saving, else by fuel) as a small table."""
-    from .sweeps.report import best_rows
+    """The sweep's best designs (by fuel saving, else by fuel, then each schedule apart) as a small
+    table under a line that says what it ranks and how many runs it leaves out."""
+    from .plots.sweep import designs, metric
+    from .sweeps.report import best_rows, ranked_per_schedule
     rows = best_rows(df, 5)
     if not rows:
         return "no finished design run"
-    return format_table(rows, "l" + "r" * (len(rows[0]) - 1))
+    label = metric(df)[1].replace(" [%]", "").replace(" [kg]", "")
+    per = ", each schedule apart" if ranked_per_schedule(df) else ""
+    title = (f"the best {len(rows) - 1} of {len(designs(df))} design runs by {label}{per} "
+             "(the whole table: isasim.load_sweep(DIR))")
+    return title + "\n" + format_table(rows, "l" + "r" * (len(rows[0]) - 1))
 
 
 def _plot_sweep(directory, force: bool) -> None:

@@ -23,14 +23,17 @@ REPORT_NAME = "report.html"
 
 def best_rows(df, n=5) -> list[list[str]]:
     """Header + the ``n`` best design runs by the metric (saving, else fuel): the vehicle (when the
-    spec has several), the parameters, the fuel and the metric (once, when it is the fuel)."""
+    spec has several), the parameters, the fuel and the metric (once, when it is the fuel).  A fuel
+    in kg compares runs of one schedule only (a longer schedule burns more): without a baseline's
+    saving, the ``n`` best of each schedule, schedule by schedule (:func:`ranked_per_schedule`)."""
     rows = designs(df)
     if rows.empty:
         return []
     z, label, higher = metric(df)
     params = [p for p in df.attrs.get("sweep", {}).get("parameters", []) if p in rows.columns]
     several = rows["sweep_vehicle"].nunique() > 1
-    top = rows.sort_values(z, ascending=not higher).head(n)
+    top = rows.sort_values(z, ascending=not higher, kind="stable")
+    top = top.groupby("sweep_cycle", sort=False).head(n) if ranked_per_schedule(df) else top.head(n)
     out = [["schedule", *(["vehicle"] if several else []), *params, "fuel [kg]",
             *([label] if z != "fuel_kg" else [])]]
     for _, r in top.iterrows():
@@ -38,6 +41,12 @@ def best_rows(df, n=5) -> list[list[str]]:
                     *(f"{r[p]:g}" if isinstance(r[p], (int, float)) else str(r[p]) for p in params),
                     f"{r['fuel_kg']:.4f}", *([f"{r[z]:.3f}"] if z != "fuel_kg" else [])])
     return out
+
+
+def ranked_per_schedule(df) -> bool:
+    """Whether :func:`best_rows` ranks each schedule's runs apart: by fuel [kg] (no baseline's saving),
+    with design runs on more than one schedule."""
+    return metric(df)[0] == "fuel_kg" and designs(df)["sweep_cycle"].nunique() > 1
 
 
 def sweep_section(df, figures: dict) -> str:

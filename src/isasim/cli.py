@@ -360,12 +360,7 @@ def _parse_dt(text: str, model: str = "forward") -> float:
     message names the option the user typed rather than the API's ``dt_s``)."""
     lo, hi, default = (QS_DT_MIN_S, QS_DT_MAX_S, QS_DT_S) if model == "quasi-static" \
         else (DT_MIN_S, DT_MAX_S, DEFAULT_DT_S)
-    try:
-        dt = float(text)
-    except ValueError:
-        raise InputError(f"--dt {text}: expected a time step in seconds, e.g. {default:g}") from None
-    if not (math.isfinite(dt) and dt > 0):
-        raise InputError(f"--dt {text}: expected a positive time step in seconds, e.g. {default:g}")
+    dt = _positive_seconds("--dt", text, "time step", default)
     if not lo <= dt <= hi:
         raise InputError(f"--dt {text}: the {model} model expects a time step from {lo:g} to {hi:g} s "
                          f"(default {default:g})")
@@ -377,13 +372,19 @@ def _parse_sample_dt(text: str, model: str) -> float:
     schedule's duration, is :func:`simulate`'s to check, which names the option)."""
     if model != "forward":
         raise InputError(f"--sample-dt: the {model} model records one row per time step (--dt)")
-    example = f"in seconds, e.g. {SAMPLE_DT_S:g}"
+    return _positive_seconds("--sample-dt", text, "output interval", SAMPLE_DT_S)
+
+
+def _positive_seconds(option: str, text: str, what: str, example: float) -> float:
+    """``text`` of ``option`` as a finite positive number of seconds, else an InputError naming the
+    option and ``what`` it is (a "time step", an "output interval") with an ``example`` value."""
+    article = "an" if what[0] in "aeiou" else "a"
     try:
         value = float(text)
     except ValueError:
-        raise InputError(f"--sample-dt {text}: expected an output interval {example}") from None
+        raise InputError(f"{option} {text}: expected {article} {what} in seconds, e.g. {example:g}") from None
     if not (math.isfinite(value) and value > 0):
-        raise InputError(f"--sample-dt {text}: expected a positive output interval {example}")
+        raise InputError(f"{option} {text}: expected a positive {what} in seconds, e.g. {example:g}")
     return value
 
 

@@ -546,7 +546,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="source", default="hmmwv", metavar="VEHICLE",
                    help="packaged vehicle to start from (default: %(default)s; see 'isasim vehicles')")
     p.add_argument("--copy-tables", action="store_true",
-                   help="also write the CSV tables it references into NAME-tables/ and point at them")
+                   help="also write the CSV tables it references into NAME-tables/ and point at them (the "
+                        "tables of a vehicle it extends, e.g. hmmwv-isa's engine maps, stay package: "
+                        "references: copy that vehicle for them)")
     p.add_argument("--force", action="store_true", help="overwrite existing files")
     p.set_defaults(func=cmd_new_vehicle)
 

@@ -133,12 +133,25 @@ def test_only_the_columns_read_give_no_warning(tmp_path):
         load_cycle(write(tmp_path, "time_s,speed_mph,grade_pct\n0,0,0\n1,1,1\n"))
 
 
-@pytest.mark.parametrize("column", ["grade", "grade_deg", "Slope", "speed_xyz", "time_min",
-                                    "elevation_m", "altitude_ft", "speed (mph)"])
-def test_a_known_quantity_in_a_unit_not_read_is_refused(tmp_path, column):
-    """A grade (or time, speed) column isasim does not read is an error, not a flat road."""
+@pytest.mark.parametrize("column", ["grade", "grade_deg", "Slope", "elevation_m", "altitude_ft", "grade (%)"])
+def test_a_grade_in_a_unit_not_read_is_refused(tmp_path, column):
+    """Without grade_pct, a grade column isasim does not read is an error, not a flat road."""
     raises(write(tmp_path, f"# x\ntime_s,speed_mph,{column}\n0,0,1\n1,1,1\n"), "line 2",
-           f"column {column.lower()}", "time_s", "speed_mph, speed_m_s, speed_km_h", "grade_pct")
+           f"column {column.lower()}", "grade_pct", "speed_mph, speed_m_s, speed_km_h", "the road would be flat")
+
+
+@pytest.mark.parametrize("column", ["timestamp", "speed_limit_mph", "speed (mph)", "time_min", "elevation_m"])
+def test_a_column_beside_the_ones_read_is_ignored_with_a_warning(tmp_path, column):
+    """A timestamp, a second speed, or an elevation beside grade_pct: isasim reads time, speed and
+    grade from their own columns, so another such column is named on stderr, not refused (a route
+    log with a speed limit was refused)."""
+    p = write(tmp_path, f"time_s,speed_mph,grade_pct,{column}\n0,0,1,5\n1,1,1,5\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        c = load_cycle(p)
+    np.testing.assert_allclose(c.speed_m_s, [0.0, MPH_TO_M_S])
+    assert [str(w.message) for w in caught] == [
+        f"{p}: line 1: column {column.lower()} ignored: isasim reads time_s, speed_mph, grade_pct only"]
 
 
 def test_time_may_start_after_zero(tmp_path):

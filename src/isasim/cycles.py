@@ -28,11 +28,12 @@ Columns (names are matched after stripping spaces, case-insensitively):
 * ``grade_pct`` -- optional road grade in percent (rise/run x 100), converted
   to an angle with ``atan(grade_pct / 100)``; 0 when the column is absent.
 
-A column whose name starts with ``time``, ``speed``, ``grade``, ``slope``, ``elevation`` or
-``altitude`` but is none of these (``grade``, ``grade_deg``, ``time_min``, ...) is an error:
+Without a ``grade_pct`` column, a column whose name starts with ``grade``, ``slope``,
+``elevation`` or ``altitude`` (``grade``, ``grade_deg``, ``elevation_m``, ...) is an error:
 isasim does not read that unit or spelling, and ignoring it would be a wrong answer (a flat
-road).  Any other column is ignored with an :class:`~isasim.errors.InputWarning` naming it
-(``isasim: warning: ...`` on the command line).  Validation rules; each violation raises
+road).  Any other column (a second speed, a timestamp, a note; a grade beside ``grade_pct``)
+is ignored with an :class:`~isasim.errors.InputWarning` naming it (``isasim: warning: ...`` on
+the command line): the quantities isasim reads are all read from their own columns.  Validation rules; each violation raises
 :class:`~isasim.errors.InputError` whose message starts with the file path,
 then the line number (1-based, counting comment lines) and/or column name:
 
@@ -66,8 +67,9 @@ from .units import KMH_TO_M_S, M_PER_MILE, MPH_TO_M_S
 
 #: Accepted speed columns and their factor to m/s.
 SPEED_COLUMNS = {"speed_mph": MPH_TO_M_S, "speed_m_s": 1.0, "speed_km_h": KMH_TO_M_S}
-#: A column whose name starts with one of these but is not read is an error, not ignored.
-QUANTITY_PREFIXES = ("time", "speed", "grade", "slope", "elevation", "altitude")
+#: Without a ``grade_pct`` column, a column whose name starts with one of these is an error (it would be
+#: read as a flat road); beside ``grade_pct`` it is ignored with a warning, as any other column.
+GRADE_PREFIXES = ("grade", "slope", "elevation", "altitude")
 MAX_SPEED_M_S = 100.0
 MAX_GRADE_PCT = 60.0
 MAX_GRADE_RAD = math.atan(MAX_GRADE_PCT / 100.0)
@@ -405,11 +407,12 @@ def _check_header(header: list[str], where: str) -> tuple[str, str | None]:
     grade = "grade_pct" if "grade_pct" in header else None
     used = ["time_s", speed[0]] + ([grade] if grade else [])
     others = [(i, c) for i, c in enumerate(header) if c not in used]
-    misread = [c for _, c in others if c.startswith(QUANTITY_PREFIXES)]
+    misread = [c for _, c in others if c.startswith(GRADE_PREFIXES)] if grade is None else []
     if misread:
-        raise InputError(f"{where}, column {misread[0]}: expected time_s, one speed column "
-                         f"({', '.join(SPEED_COLUMNS)}) and optionally grade_pct; a time, speed or grade "
-                         "in another unit or spelling is not read: convert or rename the column, or delete it")
+        raise InputError(f"{where}, column {misread[0]}: expected the road grade as grade_pct (rise / run x 100) "
+                         f"beside time_s and one speed column ({', '.join(SPEED_COLUMNS)}); a grade in another "
+                         "unit or spelling is not read, and the road would be flat: convert or rename the "
+                         "column, or delete it")
     if others:
         names = [c or f"{i + 1} (no name)" for i, c in others]
         warnings.warn(InputWarning(f"{where}: column{'s' if len(names) > 1 else ''} {', '.join(names)} "

@@ -133,7 +133,7 @@ def test_the_audit_warns_above_1e6_and_is_invalid_above_1e3(vehicle):
 def test_a_schedule_beyond_tyre_grip_warns_though_its_miss_is_short():
     """0 to 60 mph and back in 2 s, then 28 s at rest: the driver is outside the EPA band for only
     0.4 s (1.3 %, under the 2 % rule), but 26.8 m/s^2 is more than tyres give any road vehicle (1 g),
-    so the run says so; the packaged schedules (at most 3.8 m/s^2, us06) do not."""
+    so the run says so; the packaged schedules (at most 3.93 m/s^2, paper-combined; us06 3.76) do not."""
     cyc = isasim.Cycle(name="jump", time_s=np.array([0.0, 1.0, 2.0, 30.0]),
                        speed_m_s=np.array([0.0, 60 * MPH_TO_M_S, 0.0, 0.0]), grade_rad=np.zeros(4))
     for model in ("forward", "quasi-static"):
@@ -141,6 +141,6 @@ def test_a_schedule_beyond_tyre_grip_warns_though_its_miss_is_short():
         grip = [w for w in s["warnings"] if "tyre grip" in w]
         assert len(grip) == 1 and "up to 26.8 m/s^2 (first at 0.0 s)" in grip[0], s["warnings"]
         assert s["trace_time_outside_2mph_s"] < 0.02 * s["duration_s"]
-    for name in ("us06", "wltc3b", "nycc"):
+    for name in ("paper-combined", "us06", "wltc3b", "nycc"):
         ref = isasim.simulate("hmmwv", name).series["schedule_speed_m_s"]
         assert np.max(np.abs(np.diff(ref))) / 0.1 < 4.0

@@ -231,9 +231,8 @@ def _parameters_html(results) -> str:
 
 def _optimal_html(opt: dict, figures: dict) -> list[str]:
     """The section "How far from the optimum" (``isasim reproduce --optimal``, docs/OPTIMAL.md)."""
-    from .optimal.compare import captured_notes
+    from .optimal.compare import captured_notes, grid_text
     grid = opt["dp"]["grid"]
-    vp = f" x {grid['vp_points']} polarization-voltage points" if grid.get("vp_points") else ""
     rows = [["run", "fuel [kg]", "saving [%]", "DP saving captured [%]", "initial SOC", "final SOC"]]
     rows.append(["conventional (forward)", f"{opt['conventional']['fuel_kg']:.4f}", "-", "-", "-", "-"])
     rows.append(["conventional (quasi-static, forward trace)", f"{opt['conventional']['fuel_kg_quasi_static']:.4f}",
@@ -246,9 +245,8 @@ def _optimal_html(opt: dict, figures: dict) -> list[str]:
                      f"{e['soc_initial']:.3f}", f"{e['soc_final']:.3f}"])
     parts = ['<h2 id="optimal">How far from the optimum</h2>', _table(rows),
              '<p class="small">Dynamic programming on the quasi-static model along the speed the hybrid drove '
-             f"(its gears and lock-up replayed), {grid['soc_points']} SOC points{vp} x {grid['levels']} ISA torque "
-             f"levels x engine on/off, {grid['dt_s']:g} s steps, final SOC at least the initial (solved in "
-             f"{opt['dp']['wall_time_s']:.2f} s); the DP's and the hybrid's fuel corrected to zero battery "
+             f"(its gears and lock-up replayed), {grid_text(grid)} x engine on/off, {grid['dt_s']:g} s steps, "
+             f"final SOC at least the initial (solved in {opt['dp']['wall_time_s']:.2f} s); the DP's and the hybrid's fuel corrected to zero battery "
              "energy change at the Table 3 rate; its saving against the quasi-static conventional truck on that "
              "truck's own trace, the forward runs' against the forward conventional run. "
              "<code>isasim optimal</code> adds ECMS, A-ECMS and the rule baseline (docs/OPTIMAL.md).</p>"]

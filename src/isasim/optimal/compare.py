@@ -92,6 +92,13 @@ def _saving(conv_kg, fuel_kg):
 MIN_DP_SAVING_PCT = 1.0
 
 
+def grid_text(grid: dict) -> str:
+    """The DP's grid in words: ``201 SOC points x 5 polarization-voltage points x 41 ISA torque levels``
+    (the voltage points where the DP's pack has them)."""
+    vp = f" x {grid['vp_points']} polarization-voltage points" if grid.get("vp_points") else ""
+    return f"{grid['soc_points']} SOC points{vp} x {grid['levels']} ISA torque levels"
+
+
 def captured(saving_pct: float, dp_saving_pct: float):
     """The share [%] of the DP's saving a run's saving is, or None where the DP's saving is below
     :data:`MIN_DP_SAVING_PCT` (module docstring)."""
@@ -113,10 +120,8 @@ def _notes(dp_saving: float, conv_fwd_kg: float, conv_qs_kg: float, grid: dict, 
         which = ", ".join(f"{label} {e['saving_pct']:+.2f} %"
                           + ("" if e["captured_pct"] is None else f" ({e['captured_pct']:.0f} % captured)")
                           for label, e in better)
-        vp = f" x {grid['vp_points']} polarization-voltage points" if grid.get("vp_points") else ""
         notes.append(f"saving more than the DP's {dp_saving:+.2f} %: {which}; the DP is optimal only on its grid "
-                     f"({grid['soc_points']} SOC points{vp} x {grid['levels']} ISA torque levels, {grid['dt_s']:g} s "
-                     "steps) and in its quasi-static model, its saving against the quasi-static conventional "
+                     f"({grid_text(grid)}, {grid['dt_s']:g} s steps) and in its quasi-static model, its saving against the quasi-static conventional "
                      "truck, the forward runs' against the forward one")
     return notes
 

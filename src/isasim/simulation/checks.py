@@ -31,7 +31,7 @@ STALL_FRACTION = 0.5     # of idle speed, while the engine is meant to run
 #: the load (a 15 kW load on the HMMWV's pack: 72 %).
 SHORTFALL_SHARE = 0.01
 #: What tyre grip allows a road vehicle, braking or accelerating: 1 g (a friction coefficient of 1, dry asphalt
-#: and good tyres).  The packaged schedules ask at most 3.8 m/s^2 (us06).  A schedule that asks more for a
+#: and good tyres).  The packaged schedules ask at most 3.9 m/s^2 (paper-combined's).  A schedule that asks more for a
 #: moment misses the EPA band only for that moment (a 0-60-0 mph jump in 2 s: 0.4 s), under the 2 % rule.
 GRIP_ACCEL_M_S2 = G_ACCEL
 
@@ -83,7 +83,7 @@ def findings(result, summary: dict) -> tuple[list[str], list[str]]:
             warnings.append(f"the schedule asks for up to {accel.max():.1f} m/s^2 (first at {t[np.argmax(over)]:.1f} s), "
                             f"more than tyre grip gives any road vehicle (about {GRIP_ACCEL_M_S2:.1f} m/s^2, 1 g): "
                             "no vehicle can follow it")
-    scheduled_m = float(np.sum(np.asarray(s["schedule_speed_m_s"]) * span))
+    scheduled_m = float(np.sum(ref * span))
     if scheduled_m > 10.0 and result.totals["distance_m"] < 1.0:
         warnings.append(f"the vehicle never moved ({result.totals['distance_m']:.2f} m of {scheduled_m:.0f} m scheduled)")
     idle = result.vehicle.engine.idle_speed_rad_s

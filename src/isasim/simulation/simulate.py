@@ -167,13 +167,19 @@ def _check_schedule(cyc, dt_s, sample_dt_s):
     if not dt_s <= sample_dt_s <= duration:
         raise InputError(f"sample_dt_s = {sample_dt_s:g} s (isasim run --sample-dt): expected an output interval "
                          f"from the time step ({dt_s:g} s) to the schedule's duration ({duration:g} s)")
-    interval = max(1, round(sample_dt_s / dt_s)) * dt_s       # a whole number of steps, as run_loop records
+    interval = steps_in(sample_dt_s, dt_s) * dt_s       # a whole number of steps, as run_loop records
     rows = duration / interval
     if rows > MAX_SAMPLES:
         least = math.ceil(duration / MAX_SAMPLES / dt_s) * dt_s
         raise InputError(f"cycle {cyc.name}: {duration:g} s sampled every {interval:g} s is {rows:.3g} output "
                          f"rows; at most {MAX_SAMPLES:,} per run (use a longer output interval: sample_dt_s >= "
                          f"{least:g} s, isasim run --sample-dt {least:g})")
+
+
+def steps_in(period_s, dt_s) -> int:
+    """The whole number of time steps (at least one) the loop takes for ``period_s``: its output
+    interval, its strategy's decision period."""
+    return max(1, int(round(period_s / dt_s)))
 
 
 def interval_lengths(n_steps, record_every, dt_s) -> np.ndarray:
@@ -259,8 +265,8 @@ def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_so
     soc0 = (veh.initial_soc if initial_soc is None else float(initial_soc)) if veh.is_hybrid else 0.0
     if veh.is_hybrid and not 0.0 <= soc0 <= 1.0:
         raise InputError(f"initial_soc = {soc0}: expected a fraction from 0 to 1")
-    record_every = max(1, int(round(sample_dt_s / dt_s)))
-    decide_every = max(1, int(round(strategy.decision_period_s / dt_s)))
+    record_every = steps_in(sample_dt_s, dt_s)
+    decide_every = steps_in(strategy.decision_period_s, dt_s)
     duration = float(cyc.time_s[-1] - cyc.time_s[0])
     n_steps = int(round(duration / dt_s))
     w0 = veh.engine.idle_speed_rad_s

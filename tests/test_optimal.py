@@ -347,6 +347,10 @@ def test_cli_optimal_gives_no_share_of_a_dp_saving_that_is_not_positive(capsys, 
     assert main(["optimal", "--vehicle", "hmmwv-isa", "--cycle", str(path), "--out", str(tmp_path / "o")]) == 0
     text = capsys.readouterr().out
     out = json.loads((tmp_path / "o" / "optimal.json").read_text())
+    grid = out["dp"]["grid"]        # the grid as solved, the default pack's polarization points too (were left out)
+    assert text.splitlines()[0] == (f"hmmwv-isa on s20 (DP grid: {grid['soc_points']} SOC points x {grid['vp_points']} "
+                                    f"polarization-voltage points x {grid['levels']} ISA torque levels, "
+                                    f"{grid['dt_s']:g} s steps)")
     dp_saving = out["dp"]["saving_pct"]
     assert dp_saving < 1.0                                            # (-0.32 % measured)
     cells = _table_cells(text)

@@ -202,7 +202,8 @@ def cmd_map(args) -> int:
 
 
 def cmd_optimal(args) -> int:
-    from .optimal.compare import HEADER, OPTIMAL_FIGURE, OPTIMAL_NAME, captured_notes, optimal_comparison, table_rows
+    from .optimal.compare import (HEADER, OPTIMAL_FIGURE, OPTIMAL_NAME, captured_notes, grid_text, optimal_comparison,
+                                  table_rows)
     out_dir = Path(args.out) if args.out else None
     names = [OPTIMAL_NAME, f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.png", f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.svg"]
     if out_dir is not None:
@@ -224,8 +225,8 @@ def cmd_optimal(args) -> int:
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
-        print(f"{vehicle.name} on {cycle.name} (DP grid: {report['dp']['grid']['soc_points']} SOC points x "
-              f"{report['dp']['grid']['levels']} ISA torque levels, {report['dp']['grid']['dt_s']:g} s steps)")
+        grid = report["dp"]["grid"]
+        print(f"{vehicle.name} on {cycle.name} (DP grid: {grid_text(grid)}, {grid['dt_s']:g} s steps)")
         print(format_table([HEADER] + table_rows(report)))
         for note in captured_notes(report):
             print(f"note: {note}")

@@ -55,6 +55,10 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
   (:func:`isasim.simulation.kernel.loop_calls`).  Both powertrains, alternating with the
   previous main: 12.8-14.2 -> 6.8-7.1 s (5.6-5.9 s in a faster minute; docs/MODEL.md section 10);
   the loop's state records as one function (``kernel.record_states``): 6.5-7.6 -> 5.9-6.4 s.
+* numba's typing of operators on plain numbers is memoized (:mod:`isasim._typing_memo`, off with
+  ``ISASIM_TYPING_MEMO=0``): the loop and its callees type about 3,800 such operations, 46
+  distinct ones, at about 0.25 ms each.  Both powertrains on an empty cache, alternating with the
+  previous main, 4 pairs (2026-12-23): 7.30-7.75 -> 6.70-7.48 s, fuel bit for bit.
 """
 import functools
 import os
@@ -109,6 +113,9 @@ else:
         _whole_cache_writes()
     except (ImportError, AttributeError):      # numba's internals changed: its own writes
         pass
+
+    from ._typing_memo import install as _install_typing_memo
+    _install_typing_memo()       # numba's typing of operators on plain numbers, memoized (its docstring)
 
     def jit(func=None, *, entry=False, **kwargs):
         """numba.njit with the project's defaults (cached, no fastmath, no C wrapper).

@@ -107,18 +107,9 @@ def _mixed(n, x):
     return s
 
 
-def _mixed_py(n, x):
-    s = 0.0
-    for i in range(n):
-        s += (i * x - 0.5) / (1.0 + i) if i % 3 else -x ** 2
-        if s > 1e3 or not (s == s):
-            s = min(s, 1e3) - abs(x)
-    return s
-
-
 def test_compiled_results_are_pythons():
     for n, x in ((10, 0.3), (500, 7.25), (0, 1.0)):
-        assert _mixed(n, x) == pytest.approx(_mixed_py(n, x), rel=1e-14)
+        assert _mixed(n, x) == pytest.approx(_mixed.py_func(n, x), rel=1e-14)
 
 
 def test_switched_off_by_the_environment():

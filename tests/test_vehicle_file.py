@@ -139,3 +139,114 @@ def test_circular_extends_is_an_input_error(tmp_path):
     write(tmp_path, 'extends = "a.toml"\nname = "b"\n', "b.toml")
     with pytest.raises(InputError, match='b.toml: extends = "a.toml": circular extends'):
         isasim.load_vehicle(tmp_path / "a.toml")
+
+
+# --- table axes: every axis of a table a user supplies is checked in the file's order, row by row
+
+def copied(tmp_path, source):
+    """``isasim new-vehicle t --from SOURCE --copy-tables`` in ``tmp_path``: the TOML and its tables folder."""
+    from isasim.template import new_vehicle
+    new_vehicle(tmp_path / "t.toml", source, copy_tables=True)
+    return tmp_path / "t.toml", tmp_path / "t-tables"
+
+
+def edit_rows(path, change):
+    """Apply ``change(rows)`` to the data rows (lists of cells) of a CSV file, header and comments
+    kept; the line number of each data row."""
+    lines = path.read_text().splitlines()
+    data = [n for n, line in enumerate(lines) if line.strip() and not line.lstrip().startswith("#")][1:]
+    rows = [lines[n].split(",") for n in data]
+    change(rows)
+    for n, row in zip(data, rows):
+        lines[n] = ",".join(row)
+    path.write_text("\n".join(lines) + "\n")
+    return [n + 1 for n in data], rows
+
+
+def reverse(rows):                # the reviewer's: speeds descending
+    rows.reverse()
+    return 1
+
+
+def swap_adjacent(rows):
+    rows[3], rows[4] = rows[4], rows[3]
+    return 4
+
+
+def repeat(rows, col=0):
+    rows[2][col] = rows[1][col]
+    return 2
+
+
+def first_group_last(rows):       # a long-format map's lowest speed moved to the end
+    k = sum(r[0] == rows[0][0] for r in rows)
+    rows[:] = rows[k:] + rows[:k]
+    return len(rows) - k
+
+
+def speed_again(rows):            # the last speed's rows given the first speed again
+    j = next(i for i in range(len(rows)) if rows[i][0] == rows[-1][0])
+    for r in rows[j:]:
+        r[0] = rows[0][0]
+    return j
+
+
+def torque_swapped(rows):
+    rows[0], rows[1] = rows[1], rows[0]
+    return 1
+
+
+def torque_repeated(rows):
+    rows[1][1] = rows[0][1]
+    return 1
+
+
+CURVE = [reverse, swap_adjacent, repeat]
+GRID = [(first_group_last, 0, "not decreasing"), (speed_again, 0, "not decreasing"),
+        (torque_swapped, 1, "strictly increasing within speed_rad_s"),
+        (torque_repeated, 1, "strictly increasing within speed_rad_s")]
+AXES = [  # (vehicle, section, key, table, change, axis column index, words)
+    *[("hmmwv", "engine", key, table, change, 0, "strictly increasing") for change in CURVE
+      for key, table in (("full_load", "engine_vt365_fullload.csv"), ("friction", "engine_chrono_hmmwv_friction.csv"),
+                         ("fuel_map_full_load", "engine_advisor_ci119_fullload.csv"))],
+    *[("hmmwv", "torque_converter", "curves", "tc_advisor_144k.csv", change, 0, "strictly increasing")
+      for change in CURVE],
+    *[("hmmwv-isa", "battery", "module_table", "battery_advisor_pb12_module.csv", change, 0, "strictly increasing")
+      for change in CURVE],
+    *[("hmmwv", "engine", "fuel_map", "engine_advisor_ci119_fuel_map.csv", *grid) for grid in GRID],
+    *[("hmmwv-isa", "isa", "efficiency_map", "isa_advisor_pm8_efficiency.csv", *grid) for grid in GRID],
+]
+
+
+@pytest.mark.parametrize("source, section, key, table, change, col, words", AXES,
+                         ids=[f"{a[2]}-{a[4].__name__}" for a in AXES])
+def test_a_table_axis_out_of_order_or_repeated_is_refused_by_file_line_and_column(
+        tmp_path, source, section, key, table, change, col, words):
+    """A table's rows out of order (descending, two swapped) or an axis value repeated is refused,
+    not sorted or read as a flat curve, naming the vehicle file and key, then the table's file,
+    the line and column, what was expected and the row before (issue: the full-load curve
+    reversed ran with 470 N*m at every speed)."""
+    toml, folder = copied(tmp_path, source)
+    wanted = []
+    lines, rows = edit_rows(folder / table, lambda rows: wanted.append(change(rows)))
+    i = wanted[0]
+    header = (folder / table).read_text().splitlines()[lines[0] - 2].split(",")
+    with pytest.raises(InputError) as info:
+        isasim.load_vehicle(toml)
+    msg = str(info.value)
+    assert msg.startswith(f'{toml}: [{section}] {key} = "t-tables/{table}": '), msg
+    assert f"{folder / table}: line {lines[i]}, column {header[col]}: expected {header[col]} {words}" in msg, msg
+    assert msg.endswith(f", found {rows[i][col]} after {rows[i - 1][col]} on line {lines[i - 1]}"), msg
+    assert "\n" not in msg
+
+
+def test_an_axis_out_of_order_is_refused_also_after_the_table_was_read_without_axes(tmp_path):
+    """A table read before without an axis rule (``read_table`` of the API) is not remembered for
+    a vehicle's key, which has one."""
+    from isasim.formats.engine_tables import read_engine_table
+    from isasim.schema import read_table
+    toml, folder = copied(tmp_path, "hmmwv")
+    edit_rows(folder / "engine_vt365_fullload.csv", reverse)
+    assert read_table(folder / "engine_vt365_fullload.csv", ("speed_rad_s", "torque_Nm"), read_engine_table)
+    with pytest.raises(InputError, match="expected speed_rad_s strictly increasing"):
+        isasim.load_vehicle(toml)

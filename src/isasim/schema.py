@@ -26,7 +26,10 @@ Rules
 * A ``"table"`` value is a path to a CSV file, relative to the TOML file's folder,
   or ``package:NAME`` for a file shipped in ``isasim/data/tables/``.  The CSV may
   start with ``#`` comment lines, then has a header row, then at least two rows of
-  finite numbers.  It must contain the field's columns; other columns are ignored.
+  finite numbers.  It must contain the field's columns; other columns are ignored.  Its
+  axis columns (the field's ``axes``) must be in order row by row, never sorted: one axis
+  strictly increasing, or for a long-format grid the rows of one value of the first axis
+  together, increasing from group to group, the second strictly increasing within each.
 * All problems are collected and raised together as one :class:`InputError`
   (one problem per line, after a summary line when there are several), each
   naming the file, section and key.
@@ -47,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from isasim.errors import InputError
+from isasim.formats._rows import check_axes
 
 KINDS = ("float", "int", "bool", "str", "floats", "table")
 PACKAGE_PREFIX = "package:"
@@ -71,12 +75,17 @@ class Field:
         Elements must be strictly increasing (``"floats"`` only).
     columns : tuple of str
         Required CSV columns (``"table"`` only).
+    axes : tuple of str
+        The table's axis columns, in order row by row (``"table"`` only,
+        :func:`isasim.formats._rows.check_axes`): one, strictly increasing; or two, a
+        long-format grid (the rows of one value of the first together, increasing from
+        group to group; the second strictly increasing within each group).
     optional : bool
         The key may be omitted; it then takes ``default``.
     default : object
         Value returned for a missing optional key.
     reader : callable, optional
-        ``reader(path, columns) -> {column: array}`` for a ``"table"`` whose file may come in
+        ``reader(path, columns, axes) -> {column: array}`` for a ``"table"`` whose file may come in
         other layouts (e.g. :func:`isasim.formats.engine_tables.read_engine_table`); raises
         InputError.  Default :func:`read_table`.
     """
@@ -89,6 +98,7 @@ class Field:
     min_length: int | None = None
     increasing: bool = False
     columns: tuple[str, ...] = ()
+    axes: tuple[str, ...] = ()
     optional: bool = False
     default: object = None
     reader: object = None
@@ -98,6 +108,8 @@ class Field:
             raise ValueError(f"Field kind must be one of {KINDS}, got {self.kind!r}")
         if self.kind == "table" and not self.columns:
             raise ValueError("a 'table' Field needs columns")
+        if len(self.axes) > 2 or not set(self.axes) <= set(self.columns):
+            raise ValueError(f"a Field's axes must be one or two of its columns, got {self.axes!r}")
 
     def expected(self) -> str:
         """Describe what a valid value looks like, e.g. ``"expected mass [kg], a number from 1 to 9"``."""
@@ -173,28 +185,29 @@ def resolve_table_path(value: str, base_dir: Path | None) -> Path:
     return path if path.is_absolute() or base_dir is None else Path(base_dir) / path
 
 
-_TABLES: dict = {}      # (file, mtime, size, columns) -> arrays: a sweep validates many variants of one vehicle
+_TABLES: dict = {}      # (reader, file, mtime, size, columns, axes) -> arrays: a sweep validates many variants
 _TABLES_KEPT = 64
 
 
-def read_table(path: Path, columns: tuple[str, ...], reader=None) -> dict[str, np.ndarray]:
-    """Read the named ``columns`` of a CSV file as float64 arrays, with ``reader(path, columns)`` if
-    given (a :class:`Field`'s own file layout), else as a plain CSV table.  Each call gets its own
-    arrays; a file read before by the same reader and unchanged since (same modification time
-    and size) is not parsed again.
+def read_table(path: Path, columns: tuple[str, ...], reader=None, axes: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """Read the named ``columns`` of a CSV file as float64 arrays, with ``reader(path, columns, axes)``
+    if given (a :class:`Field`'s own file layout), else as a plain CSV table; the ``axes`` columns
+    must be in order (:class:`Field`).  Each call gets its own arrays; a file read before by the
+    same reader for the same columns and unchanged since (same modification time and size) is
+    not parsed again.
 
     Raises
     ------
-    _Bad
+    _Bad or InputError
         With a reason naming the CSV file, line and column.
     """
     try:
         st = os.stat(path)
-        key = (reader, os.path.abspath(path), st.st_mtime_ns, st.st_size, tuple(columns))
+        key = (reader, os.path.abspath(path), st.st_mtime_ns, st.st_size, tuple(columns), tuple(axes))
     except OSError:
         key = None
     if key not in _TABLES:
-        table = (reader or _parse_table)(path, columns)
+        table = (reader or _parse_table)(path, columns, axes)
         if key is None:
             return table
         if len(_TABLES) >= _TABLES_KEPT:
@@ -203,7 +216,7 @@ def read_table(path: Path, columns: tuple[str, ...], reader=None) -> dict[str, n
     return {c: a.copy() for c, a in _TABLES[key].items()}
 
 
-def _parse_table(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+def _parse_table(path: Path, columns: tuple[str, ...], axes: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     try:
         text = Path(path).read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -223,6 +236,7 @@ def _parse_table(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
         raise _Bad(f"CSV file {path} has {len(rows) - 1} data row(s), needs at least 2")
     index = {c: header.index(c) for c in columns}
     out = {c: np.empty(len(rows) - 1) for c in columns}
+    texts = {c: [] for c in axes}
     for i, (n, line) in enumerate(rows[1:]):
         cells = next(csv.reader([line]))
         for c, j in index.items():
@@ -234,6 +248,10 @@ def _parse_table(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
             if not math.isfinite(x):
                 raise _Bad(f"CSV file {path} line {n}, column '{c}': {cell!r} is not a finite number")
             out[c][i] = x
+            if c in texts:
+                texts[c].append(cell)
+    check_axes(f"CSV file {path}", tuple(axes), [n for n, _ in rows[1:]],
+               {c: (out[c], texts[c]) for c in axes}, {c: c for c in axes})
     return out
 
 
@@ -266,10 +284,8 @@ def _check(field: Field, v: object, base_dir: Path | None) -> object:
         return out
     if not isinstance(v, str) or not v.strip():            # table
         raise _Bad(field.expected())
-    if field.reader is None:
-        return read_table(resolve_table_path(v, base_dir), field.columns)
     try:
-        return read_table(resolve_table_path(v, base_dir), field.columns, field.reader)
+        return read_table(resolve_table_path(v, base_dir), field.columns, field.reader, field.axes)
     except InputError as e:
         raise _Bad(str(e)) from None
 

@@ -80,10 +80,11 @@ SCHEMA = {
         "displacement_L": F(0.1, 50, "swept volume [L]"),
         "crank_inertia_kgm2": F(0.01, 50, "crankshaft + flywheel inertia [kg*m^2]"),
         "fuel_map": Field("table", doc="brake fuel map, long format (or family and ratings)",
-                          columns=("speed_rad_s", "torque_Nm", "fuel_kg_s"), optional=True,
-                          reader=read_engine_table),
+                          columns=("speed_rad_s", "torque_Nm", "fuel_kg_s"), axes=("speed_rad_s", "torque_Nm"),
+                          optional=True, reader=read_engine_table),
         "fuel_map_full_load": Field("table", doc="full-load brake torque of the fuel map's own engine vs speed",
-                                    columns=("speed_rad_s", "torque_Nm"), optional=True, reader=read_engine_table),
+                                    columns=("speed_rad_s", "torque_Nm"), axes=("speed_rad_s",), optional=True,
+                                    reader=read_engine_table),
         "family": Field("str", doc="packaged engine family whose map is scaled to the ratings ("
                         + ", ".join(FAMILIES) + "), instead of the four tables", optional=True),
         "rated_power_kW": F(1, 5000, "rated power at rated_speed_rpm [kW] (with family)", optional=True),
@@ -92,9 +93,9 @@ SCHEMA = {
         "no_load_idle_fuel_g_s": F(0.01, 20, "measured fuel flow idling with no load [g/s]: the map's "
                                    "light-load line below its lowest speed ends here", optional=True),
         "friction": Field("table", doc="friction torque vs speed", columns=("speed_rad_s", "friction_torque_Nm"),
-                          optional=True, reader=read_engine_table),
+                          axes=("speed_rad_s",), optional=True, reader=read_engine_table),
         "full_load": Field("table", doc="full-load brake torque vs speed", columns=("speed_rad_s", "torque_Nm"),
-                           optional=True, reader=read_engine_table),
+                           axes=("speed_rad_s",), optional=True, reader=read_engine_table),
         "idle_speed_rpm": F(200, 3000, "idle speed [rpm]"),
         "rated_speed_rpm": F(500, 10000, "rated speed, start of the governor droop [rpm]"),
         "high_idle_speed_rpm": F(500, 12000, "governed zero-fuel speed [rpm]"),
@@ -106,7 +107,7 @@ SCHEMA = {
     },
     "torque_converter": {
         "curves": Field("table", doc="torque ratio and capacity vs speed ratio",
-                        columns=("speed_ratio", "torque_ratio", "capacity_Nm_s2_rad2")),
+                        columns=("speed_ratio", "torque_ratio", "capacity_Nm_s2_rad2"), axes=("speed_ratio",)),
         "capacity_factor_scale": F(0.05, 20, "scale on the capacity factor K (stall speed scales with it) [-] "
                                    "(or stall_speed_rpm)", optional=True),
         "stall_speed_rpm": F(500, 6000, "stall speed on the engine's full load, turbine held [rpm] (or "
@@ -175,7 +176,7 @@ SCHEMA = {
 HYBRID_SCHEMA = {
     "isa": {
         "efficiency_map": Field("table", doc="machine efficiency map, long format (signed torque)",
-                                columns=("speed_rad_s", "torque_Nm", "efficiency")),
+                                columns=("speed_rad_s", "torque_Nm", "efficiency"), axes=("speed_rad_s", "torque_Nm")),
         "map_peak_torque_Nm": F(0.1, 1e4, "peak torque of the machine the map comes from [N*m]"),
         "map_max_speed_rpm": F(100, 1e5, "top speed of the machine the map comes from [rpm]"),
         "torque_max_Nm": F(1, 5000, "ISA maximum torque, motor and generator [N*m]"),
@@ -191,7 +192,7 @@ HYBRID_SCHEMA = {
     },
     "battery": {
         "module_table": Field("table", doc="module Voc and resistances vs SOC",
-                              columns=("soc", "voc_V", "r_discharge_ohm", "r_charge_ohm")),
+                              columns=("soc", "voc_V", "r_discharge_ohm", "r_charge_ohm"), axes=("soc",)),
         "modules": Field("int", 1, 1000, "modules in series"),
         "capacity_Ah": F(0.1, 1000, "module capacity [A*h]"),
         "terminal_resistance_ohm": F(1e-5, 1, "module terminal resistance R_t [ohm]"),
@@ -410,9 +411,7 @@ def from_document(doc: dict, source: str, base_dir) -> Vehicle:
         speed_axis_rad_s=speed_axis, fuel_axis_kg=fuel_axis, torque_table_Nm=table,
         max_fuel_kg=max_fuel, friction_Nm=friction, full_load_Nm=full_load)
 
-    curves = tc["curves"]
-    _require(np.all(np.diff(curves["speed_ratio"]) > 0), source, "[torque_converter] curves",
-             "speed_ratio must be strictly increasing")
+    curves = tc["curves"]            # (its speed_ratio checked increasing as read: the Field's axes)
     converter = TorqueConverterParams(
         speed_ratio=curves["speed_ratio"], torque_ratio=curves["torque_ratio"],
         capacity_Nm_s2=curves["capacity_Nm_s2_rad2"], capacity_scale=_capacity_scale(tc, engine, source),

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
+
 from ..cycles import EXPECTED, Cycle, _note_start, _number, first_problem
 from ..errors import InputError
 
@@ -42,6 +44,37 @@ def numbers(cells: list[str], columns: dict[int, str], where: str) -> dict[int, 
 
 def empty_file(label: str, what: str) -> InputError:
     return InputError(f"{label}: empty file: expected {what}, found nothing")
+
+
+def check_axes(label: str, axes: tuple[str, ...], lines, cells: dict, names: dict[str, str]) -> None:
+    """InputError unless the ``axes`` columns of a table are in order, row by row: one axis
+    strictly increasing; two (a long-format grid, one row per point) with the rows of one value
+    of the first axis together, that value increasing from group to group, and the second
+    strictly increasing within each group.  Rows out of order are refused, never sorted.
+
+    ``lines``: the line number of each row; ``cells``: axis column -> ``(values, texts)`` of the
+    rows (values in any unit that increases with the file's, texts as written); ``names``:
+    axis column -> its name in the file's header.  The message names the line, the column and
+    the row before it (as the schedules' time: :func:`check_rows`).
+    """
+    if not axes:
+        return
+    step, grid = np.diff(cells[axes[0]][0]), len(axes) == 2
+    down = step < 0.0 if grid else step <= 0.0
+    bad = down | ((step == 0.0) & (np.diff(cells[axes[1]][0]) <= 0.0)) if grid else down
+    if not bad.any():
+        return
+    i = int(np.argmax(bad)) + 1
+    outer = names[axes[0]]
+    if not grid:
+        column, words = axes[0], f"{outer} strictly increasing"
+    elif down[i - 1]:
+        column, words = axes[0], f"{outer} not decreasing (the rows of one {outer} together, lowest first)"
+    else:
+        column, words = axes[1], f"{names[axes[1]]} strictly increasing within {outer} {cells[axes[0]][1][i]}"
+    texts = cells[column][1]
+    raise InputError(f"{label}: line {lines[i]}, column {names[column]}: expected {words}, "
+                     f"found {texts[i]} after {texts[i - 1]} on line {lines[i - 1]}")
 
 
 def check_rows(label: str, rows: list, columns: dict[str, str], expected: dict | None = None) -> list:

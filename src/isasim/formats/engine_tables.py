@@ -27,7 +27,10 @@ a fuel map is read; at least two rows at positive torque must remain at each spe
 
 Errors (:class:`~isasim.errors.InputError`) name the file, line and column and say what was
 expected: a missing column (with the names accepted), a row with too few cells, a cell that
-is not a finite number, an empty file or fewer than 2 data rows.
+is not a finite number, an empty file or fewer than 2 data rows, and (with ``axes``, as a
+vehicle's keys read them) rows out of order: a curve's speed not strictly increasing, a fuel
+map's speeds decreasing or a speed's rows apart, or its torque not strictly increasing within
+one speed.  Rows are never sorted: a file out of order is refused.
 """
 from __future__ import annotations
 
@@ -39,7 +42,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..units import RPM_TO_RAD_S
-from ._rows import data_lines, empty_file, need_cells, numbers
+from ._rows import check_axes, data_lines, empty_file, need_cells, numbers
 
 G_H_TO_KG_S = 1e-3 / 3600.0
 #: Column wanted -> accepted header names (normalised, :func:`normalise`) -> factor to its unit.
@@ -65,11 +68,13 @@ def normalise(name: str) -> str:
     return f"{m[1]} [{re.sub(r'[ *·]', '', m[2])}]"
 
 
-def read_engine_table(path, columns) -> dict[str, np.ndarray]:
+def read_engine_table(path, columns, axes=()) -> dict[str, np.ndarray]:
     """The ``columns`` (keys of :data:`ALIASES`) of an engine table file, in isasim's units.
 
-    Fuel maps (``fuel_kg_s`` among ``columns``) drop their rows at torque <= 0 or fuel <= 0
-    (module docstring).  Raises :class:`InputError` naming the file, line and column.
+    ``axes``: the columns that must be in order, row by row (:func:`._rows.check_axes`; all
+    rows, before any is dropped).  Fuel maps (``fuel_kg_s`` among ``columns``) drop their rows
+    at torque <= 0 or fuel <= 0 (module docstring).  Raises :class:`InputError` naming the
+    file, line and column.
     """
     path = Path(path)
     try:
@@ -92,17 +97,21 @@ def read_engine_table(path, columns) -> dict[str, np.ndarray]:
         index[col], factor[col] = found[0]
     width = max(index.values()) + 1
     header_cells = [c.strip() for c in next(csv.reader([head]))]
-    rows = []
+    rows, texts = [], []
     for lineno, line in lines[1:]:
         cells = [c.strip() for c in next(csv.reader([line]))]
         where = f"{path}: line {lineno}"
         need_cells(cells, width, header_cells[:width], where)
         vals = numbers(cells, {i: header_cells[i] for i in index.values()}, where)
         rows.append([vals[index[c]] * factor[c] for c in columns])
+        texts.append([cells[index[c]] for c in axes])
     if len(rows) < 2:
         raise InputError(f"{path}: line {lines[-1][0]}: expected at least 2 data rows, found {len(rows)}")
     data = np.array(rows, dtype=np.float64)
     out = {c: data[:, k] for k, c in enumerate(columns)}
+    check_axes(str(path), tuple(axes), [n for n, _ in lines[1:]],
+               {c: (out[c], [t[k] for t in texts]) for k, c in enumerate(axes)},
+               {c: header_cells[index[c]] for c in axes})
     if "fuel_kg_s" in out and "torque_Nm" in out:
         keep = (out["torque_Nm"] > 0.0) & (out["fuel_kg_s"] > 0.0)
         out = {c: a[keep] for c, a in out.items()}

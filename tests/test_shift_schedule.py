@@ -144,3 +144,22 @@ def test_default_lockup_gear_exists_on_few_speeds(tmp_path, ratios, expected):
     with pytest.raises(InputError, match=r"lockup_min_gear: 3: expected at most the number of gears, 2"):
         load(tmp_path, generic_text(ratios[-2:]).replace("[transmission]\n", "[transmission]\nlockup_min_gear = 3\n"),
              name="over.toml")
+
+
+@pytest.mark.parametrize("key, values, item", [
+    ("upshift_light_mph", "[20.0, 10.0, 32.0]", "item 2 (10.0) is not above item 1 (20.0)"),   # the reviewer's
+    ("upshift_full_mph", "[26.0, 44.0, 44.0]", "item 3 (44.0) is not above item 2 (44.0)"),
+    ("downshift_light_mph", "[14.0, 6.0, 26.0]", "item 2 (6.0) is not above item 1 (14.0)"),
+    ("downshift_full_mph", "[16.0, 16.0, 52.0]", "item 2 (16.0) is not above item 1 (16.0)"),
+])
+def test_a_shift_line_out_of_order_names_its_own_key_and_values(tmp_path, key, values, item):
+    """A shift list whose speeds do not rise from gear to gear is refused as such, naming the key,
+    its values and the items, before any comparison between the up- and downshift lists (it said
+    "downshift to gear 2 is not below the upshift from it", about a list it had not been given)."""
+    text = re.sub(rf"^{key}\s*=.*$", f"{key} = {values}", HMMWV_TEXT, count=1, flags=re.MULTILINE)
+    with pytest.raises(InputError) as info:
+        load(tmp_path, text)
+    msg = str(info.value)
+    assert msg.startswith(f"{tmp_path / 'truck.toml'}: [transmission] {key} = {values}: not strictly increasing "
+                          f"from one item to the next: {item}"), msg
+    assert "downshift to gear" not in msg and "\n" not in msg

@@ -279,8 +279,10 @@ def _check(field: Field, v: object, base_dir: Path | None) -> object:
                 (field.min_length is not None and n < field.min_length):
             raise _Bad(f"has {n} item(s); {field.expected()}")
         out = tuple(number(x, f"item {k} is {_show(x)}; ") for k, x in enumerate(v, 1))
-        if field.increasing and any(b <= a for a, b in zip(out, out[1:])):
-            raise _Bad(f"not strictly increasing; {field.expected()}")
+        k = next((k for k in range(1, n) if out[k] <= out[k - 1]), None) if field.increasing else None
+        if k is not None:
+            raise _Bad(f"not strictly increasing from one item to the next: item {k + 1} ({_show(v[k])}) is not "
+                       f"above item {k} ({_show(v[k - 1])}); {field.expected()}")
         return out
     if not isinstance(v, str) or not v.strip():            # table
         raise _Bad(field.expected())

@@ -121,13 +121,14 @@ SCHEMA = {
     "transmission": {
         "gear_ratios": Field("floats", 0.2, 20, "gear ratios, 1st first [-]", min_length=1),
         "gear_efficiency": Field("floats", 0.5, 1.0, "mesh efficiency per gear [-]", min_length=1),
-        "upshift_light_mph": Field("floats", 0, 200, "upshift speed at zero throttle, from gear n [mph] (all four "
-                                   "lines or none: the generic schedule)", optional=True),
-        "upshift_full_mph": Field("floats", 0, 200, "upshift speed at full throttle, from gear n [mph]", optional=True),
-        "downshift_light_mph": Field("floats", 0, 200, "downshift speed to gear n at zero throttle [mph]",
-                                     optional=True),
-        "downshift_full_mph": Field("floats", 0, 200, "downshift speed to gear n at full throttle [mph]",
-                                    optional=True),
+        "upshift_light_mph": Field("floats", 0, 200, "upshift speed at zero throttle from gear 1, 2, ... [mph] (all "
+                                   "four lines or none: the generic schedule)", optional=True, increasing=True),
+        "upshift_full_mph": Field("floats", 0, 200, "upshift speed at full throttle from gear 1, 2, ... [mph]",
+                                  optional=True, increasing=True),
+        "downshift_light_mph": Field("floats", 0, 200, "downshift speed at zero throttle to gear 1, 2, ... [mph]",
+                                     optional=True, increasing=True),
+        "downshift_full_mph": Field("floats", 0, 200, "downshift speed at full throttle to gear 1, 2, ... [mph]",
+                                    optional=True, increasing=True),
         "shift_hysteresis": F(0.01, 0.9, "generic schedule: downshift at (1 - this) x the upshift speed [-]",
                               optional=True, default=HYSTERESIS),
         "min_time_in_gear_s": F(0, 30, "minimum time between shifts [s]", optional=True, default=MIN_TIME_IN_GEAR_S),

@@ -122,15 +122,10 @@ VMAP = "engine speed [rpm],torque [Nm],fuel consumption [g/h]\n"
       "on line 3"]),
     ("e.vfld", VFLD + "600,300,-40\n600,400,-50\n", FRICTION, ("speed_rad_s",),
      ["line 3, column engine speed [rpm]: expected engine speed [rpm] strictly increasing, found 600 after 600"]),
-    ("a.vmap", VMAP + "600,-45,0\n600,100,1759\n800,100,2000\n800,200,3300\n600,200,2890\n", MAP,
-     ("speed_rad_s", "torque_Nm"), ["line 6, column engine speed [rpm]: expected engine speed [rpm] not decreasing",
-                                    "found 600 after 800 on line 5"]),
-    ("a.vmap", VMAP + "600,-45,0\n600,200,2890\n600,100,1759\n800,100,2000\n", MAP, ("speed_rad_s", "torque_Nm"),
-     ["line 4, column torque [Nm]: expected torque [Nm] strictly increasing within engine speed [rpm] 600, "
-      "found 100 after 200 on line 3"]),
-    ("a.vmap", VMAP + "600,0,767\n600,0,800\n600,100,1759\n600,200,2890\n", MAP, ("speed_rad_s", "torque_Nm"),
-     ["line 3, column torque [Nm]", "found 0 after 0 on line 2"]),      # rows later dropped are checked too
-], ids=["vfld-descending", "vfld-repeated", "vmap-speed-apart", "vmap-torque-descending", "vmap-torque-repeated"])
+    ("a.vmap", VMAP + "600,0,767\n600,100,1759\n600,0,800\n600,200,2890\n", MAP, ("speed_rad_s", "torque_Nm"),
+     ["line 4, columns engine speed [rpm], torque [Nm]: expected each point of the map once, found 600, 0 again "
+      "(line 2)"]),      # rows later dropped (torque 0) are checked too
+], ids=["vfld-descending", "vfld-repeated", "vmap-point-twice"])
 def test_an_axis_out_of_order_is_named_in_the_files_own_terms(tmp_path, name, text, columns, axes, parts):
     """With ``axes`` (as a vehicle's keys read them) rows out of order are refused, not sorted: the
     column by its header, the values as written (rpm, not rad/s); without, the file reads."""

@@ -1,6 +1,7 @@
 """Vehicle TOML files: the packaged truck loads; every kind of bad edit names file and key."""
 import re
 
+import numpy as np
 import pytest
 
 import isasim
@@ -202,9 +203,6 @@ def torque_repeated(rows):
 
 
 CURVE = [reverse, swap_adjacent, repeat]
-GRID = [(first_group_last, 0, "not decreasing"), (speed_again, 0, "not decreasing"),
-        (torque_swapped, 1, "strictly increasing within speed_rad_s"),
-        (torque_repeated, 1, "strictly increasing within speed_rad_s")]
 AXES = [  # (vehicle, section, key, table, change, axis column index, words)
     *[("hmmwv", "engine", key, table, change, 0, "strictly increasing") for change in CURVE
       for key, table in (("full_load", "engine_vt365_fullload.csv"), ("friction", "engine_chrono_hmmwv_friction.csv"),
@@ -213,9 +211,9 @@ AXES = [  # (vehicle, section, key, table, change, axis column index, words)
       for change in CURVE],
     *[("hmmwv-isa", "battery", "module_table", "battery_advisor_pb12_module.csv", change, 0, "strictly increasing")
       for change in CURVE],
-    *[("hmmwv", "engine", "fuel_map", "engine_advisor_ci119_fuel_map.csv", *grid) for grid in GRID],
-    *[("hmmwv-isa", "isa", "efficiency_map", "isa_advisor_pm8_efficiency.csv", *grid) for grid in GRID],
 ]
+MAPS = [("hmmwv", "engine", "fuel_map", "engine_advisor_ci119_fuel_map.csv"),
+        ("hmmwv-isa", "isa", "efficiency_map", "isa_advisor_pm8_efficiency.csv")]
 
 
 @pytest.mark.parametrize("source, section, key, table, change, col, words", AXES,
@@ -238,6 +236,37 @@ def test_a_table_axis_out_of_order_or_repeated_is_refused_by_file_line_and_colum
     assert f"{folder / table}: line {lines[i]}, column {header[col]}: expected {header[col]} {words}" in msg, msg
     assert msg.endswith(f", found {rows[i][col]} after {rows[i - 1][col]} on line {lines[i - 1]}"), msg
     assert "\n" not in msg
+
+
+@pytest.mark.parametrize("source, section, key, table", MAPS, ids=[m[2] for m in MAPS])
+@pytest.mark.parametrize("change", [speed_again, torque_repeated])
+def test_a_map_point_given_twice_is_refused_by_file_and_lines(tmp_path, source, section, key, table, change):
+    """A long-format map with a (speed, torque) point given twice is ambiguous: refused, naming both lines
+    (a repeated torque at one speed loaded before)."""
+    toml, folder = copied(tmp_path, source)
+    wanted = []
+    lines, rows = edit_rows(folder / table, lambda rows: wanted.append(change(rows)))
+    with pytest.raises(InputError) as info:
+        isasim.load_vehicle(toml)
+    msg = str(info.value)
+    assert msg.startswith(f'{toml}: [{section}] {key} = "t-tables/{table}": '), msg
+    assert f"{folder / table}: line " in msg and "expected each point of the map once, found" in msg, msg
+    assert "\n" not in msg
+
+
+@pytest.mark.parametrize("source, section, key, table", MAPS, ids=[m[2] for m in MAPS])
+@pytest.mark.parametrize("change", [first_group_last, torque_swapped, lambda rows: rows.reverse()])
+def test_a_map_in_another_row_order_is_the_same_map(tmp_path, source, section, key, table, change):
+    """A long-format map is a set of points: listed in any order (a speed's rows moved to the end, two
+    rows swapped, all reversed, as other tools write them) it gives the same vehicle, bit for bit."""
+    toml, folder = copied(tmp_path, source)
+    before = isasim.load_vehicle(toml)
+    edit_rows(folder / table, change)
+    after = isasim.load_vehicle(toml)
+    part = {"engine": lambda v: v.engine, "isa": lambda v: v.isa}[section]
+    for field in part(before)._fields:
+        a, b = getattr(part(before), field), getattr(part(after), field)
+        assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b, field
 
 
 def test_an_axis_out_of_order_is_refused_also_after_the_table_was_read_without_axes(tmp_path):

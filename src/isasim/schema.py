@@ -27,9 +27,8 @@ Rules
   or ``package:NAME`` for a file shipped in ``isasim/data/tables/``.  The CSV may
   start with ``#`` comment lines, then has a header row, then at least two rows of
   finite numbers.  It must contain the field's columns; other columns are ignored.  Its
-  axis columns (the field's ``axes``) must be in order row by row, never sorted: one axis
-  strictly increasing, or for a long-format grid the rows of one value of the first axis
-  together, increasing from group to group, the second strictly increasing within each.
+  axis columns (the field's ``axes``) are checked: one axis strictly increasing row by row (a
+  curve, never sorted), or for a long-format grid (a set of points, any order) no point twice.
 * All problems are collected and raised together as one :class:`InputError`
   (one problem per line, after a summary line when there are several), each
   naming the file, section and key.
@@ -77,9 +76,8 @@ class Field:
         Required CSV columns (``"table"`` only).
     axes : tuple of str
         The table's axis columns, in order row by row (``"table"`` only,
-        :func:`isasim.formats._rows.check_axes`): one, strictly increasing; or two, a
-        long-format grid (the rows of one value of the first together, increasing from
-        group to group; the second strictly increasing within each group).
+        :func:`isasim.formats._rows.check_axes`): one, strictly increasing row by row; or
+        two, a long-format grid (a set of points in any order), no point given twice.
     optional : bool
         The key may be omitted; it then takes ``default``.
     default : object

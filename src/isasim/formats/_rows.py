@@ -47,34 +47,37 @@ def empty_file(label: str, what: str) -> InputError:
 
 
 def check_axes(label: str, axes: tuple[str, ...], lines, cells: dict, names: dict[str, str]) -> None:
-    """InputError unless the ``axes`` columns of a table are in order, row by row: one axis
-    strictly increasing; two (a long-format grid, one row per point) with the rows of one value
-    of the first axis together, that value increasing from group to group, and the second
-    strictly increasing within each group.  Rows out of order are refused, never sorted.
+    """InputError unless the ``axes`` columns of a table are in order: one axis strictly increasing,
+    row by row (a curve, read in the file's order: a descending or repeated speed is refused, never
+    sorted); two (a long-format grid, one row per point, in any order: the map is built from its
+    points) with no point given twice.
 
     ``lines``: the line number of each row; ``cells``: axis column -> ``(values, texts)`` of the
     rows (values in any unit that increases with the file's, texts as written); ``names``:
     axis column -> its name in the file's header.  The message names the line, the column and
-    the row before it (as the schedules' time: :func:`check_rows`).
+    the row before it (as the schedules' time: :func:`check_rows`), or for a grid the two lines
+    of the point.
     """
     if not axes:
         return
-    step, grid = np.diff(cells[axes[0]][0]), len(axes) == 2
-    down = step < 0.0 if grid else step <= 0.0
-    bad = down | ((step == 0.0) & (np.diff(cells[axes[1]][0]) <= 0.0)) if grid else down
+    if len(axes) == 2:
+        (x, tx), (y, ty) = cells[axes[0]], cells[axes[1]]
+        seen = {}
+        for i, point in enumerate(zip(x.tolist(), y.tolist())):
+            if point in seen:
+                j = seen[point]
+                raise InputError(f"{label}: line {lines[i]}, columns {names[axes[0]]}, {names[axes[1]]}: expected "
+                                 f"each point of the map once, found {tx[i]}, {ty[i]} again (line {lines[j]})")
+            seen[point] = i
+        return
+    bad = np.diff(cells[axes[0]][0]) <= 0.0
     if not bad.any():
         return
     i = int(np.argmax(bad)) + 1
-    outer = names[axes[0]]
-    if not grid:
-        column, words = axes[0], f"{outer} strictly increasing"
-    elif down[i - 1]:
-        column, words = axes[0], f"{outer} not decreasing (the rows of one {outer} together, lowest first)"
-    else:
-        column, words = axes[1], f"{names[axes[1]]} strictly increasing within {outer} {cells[axes[0]][1][i]}"
+    column = axes[0]
     texts = cells[column][1]
-    raise InputError(f"{label}: line {lines[i]}, column {names[column]}: expected {words}, "
-                     f"found {texts[i]} after {texts[i - 1]} on line {lines[i - 1]}")
+    raise InputError(f"{label}: line {lines[i]}, column {names[column]}: expected {names[column]} strictly "
+                     f"increasing, found {texts[i]} after {texts[i - 1]} on line {lines[i - 1]}")
 
 
 def check_rows(label: str, rows: list, columns: dict[str, str], expected: dict | None = None) -> list:

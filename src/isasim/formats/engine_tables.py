@@ -28,9 +28,9 @@ a fuel map is read; at least two rows at positive torque must remain at each spe
 Errors (:class:`~isasim.errors.InputError`) name the file, line and column and say what was
 expected: a missing column (with the names accepted), a row with too few cells, a cell that
 is not a finite number, an empty file or fewer than 2 data rows, and (with ``axes``, as a
-vehicle's keys read them) rows out of order: a curve's speed not strictly increasing, a fuel
-map's speeds decreasing or a speed's rows apart, or its torque not strictly increasing within
-one speed.  Rows are never sorted: a file out of order is refused.
+vehicle's keys read them) a curve's speed not strictly increasing (its rows are never sorted:
+a curve out of order is refused), or a fuel map's point (speed, torque) given twice (a map is a
+set of points, in any order).
 """
 from __future__ import annotations
 

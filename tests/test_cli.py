@@ -406,6 +406,28 @@ def test_reproduce_function_force(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------- hybrid options of run
+def test_run_charge_balance_of_ecms_searches_its_equivalence_factor(capsys):
+    """A review found `run --strategy ecms --charge-balance` correcting ECMS at about twice the truck's own
+    rate (its run drains the same energy from any initial SOC, so neither the initial-SOC search nor the
+    two-run line has anything to find, and the efficiency conversion counted the motoring losses): ECMS
+    came out the worst strategy in `run` and the best in `isasim optimal`.  Without --ecms-s the balance is
+    ECMS's own, the equivalence factor searched as `isasim optimal` does; with --ecms-s the run keeps its
+    factor and is corrected at the truck's own rate."""
+    from isasim.simulation.charge_balance import find_sustaining_s
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "udds", "--strategy", "ecms", "--charge-balance",
+                 "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["charge_balance"].startswith("equivalence factor searched from the initial SOC 0.5")
+    assert abs(s["soc_final"] - s["soc_initial"]) <= 0.002
+    found = find_sustaining_s("hmmwv-isa", "udds")
+    assert s["fuel_kg"] == found.result.summary()["fuel_kg"]
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "udds", "--strategy", "ecms", "--ecms-s", "2.5",
+                 "--charge-balance", "--json"]) == 0
+    fixed = json.loads(capsys.readouterr().out)
+    assert "at the truck's own rate" in fixed["charge_balance"]
+    assert fixed["fuel_kg"] == pytest.approx(s["fuel_kg"], rel=0.005)      # the two balances agree within 0.5 %
+
+
 def test_run_hybrid_options(capsys):
     assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "nycc", "--json", "--no-shutoff",
                  "--initial-soc", "0.6"]) == 0

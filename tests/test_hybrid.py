@@ -274,6 +274,23 @@ def test_j1711_correction_is_used_and_reported_when_the_search_cannot_balance(hy
     assert 0.2 < eta < 0.4
 
 
+def test_without_a_line_the_correction_is_at_the_trucks_own_rate(hybrid):
+    """ECMS of fixed s ends with the same battery energy change from any initial SOC: no line through two
+    runs.  The correction is then at the truck's own J1711 rate on the cycle (Table 3's and `isasim
+    optimal`'s); it was the run's average engine x ISA efficiency, whose ISA term counted the motoring and
+    spin losses (0.127 kg/MJ against the rate's 0.0625 on udds, a review found)."""
+    from isasim.components.battery import stored_energy_J
+    from isasim.simulation.ablation import correction_rate
+    from isasim.strategies import EcmsStrategy
+    res = simulate_charge_balanced(hybrid, "udds", EcmsStrategy(s=2.5))
+    assert res.meta["charge_balance_method"] == "j1711" and res.meta["charge_balance_fit"] == "rate"
+    rate = correction_rate(hybrid, "udds", hybrid.initial_soc)
+    d_e = stored_energy_J(hybrid.battery, res.initial_state["soc"], res.final_state["soc"])
+    assert res.fuel_correction_kg == pytest.approx(-rate["rate_kg_J"] * d_e, rel=1e-12)
+    assert f"{rate['rate_kg_per_MJ']:.4f} kg/MJ" in res.summary()["charge_balance"]
+    assert res.meta["charge_balance_runs"] >= 2 + 2 + len(rate["factors"])
+
+
 @pytest.mark.parametrize("kwargs", [{"soc_min": 0.9, "soc_max": 0.8}, {"decision_rate_hz": 0.0},
                                     {"regen_min_speed_m_s": -1.0}, {"sustain_factor": 0.5}])
 def test_bad_strategy_settings_are_input_errors(kwargs):

@@ -350,7 +350,8 @@ def test_cli_optimal_gives_no_share_of_a_dp_saving_that_is_not_positive(capsys, 
     grid = out["dp"]["grid"]        # the grid as solved, the default pack's polarization points too (were left out)
     assert text.splitlines()[0] == (f"hmmwv-isa on s20 (DP grid: {grid['soc_points']} SOC points x {grid['vp_points']} "
                                     f"polarization-voltage points x {grid['levels']} ISA torque levels, "
-                                    f"{grid['dt_s']:g} s steps)")
+                                    f"{grid['dt_s']:g} s steps); savings against hmmwv (the conventional vehicle "
+                                    "hmmwv-isa extends)")
     dp_saving = out["dp"]["saving_pct"]
     assert dp_saving < 1.0                                            # (-0.32 % measured)
     cells = _table_cells(text)
@@ -395,3 +396,51 @@ def test_captured_share_rule_and_its_notes_in_the_report():
     assert "paper +4.40 % (110 % captured)" in page and "n/a" not in page
     rows, page = section(4.0, 2.0)
     assert c.captured_notes(rows) == [] and "<td class=\"num\">50</td>" in page and "Note:" not in page
+
+
+def test_the_reference_is_named_and_a_different_truck_is_warned_of(tmp_path, capsys):
+    """A review found `isasim optimal` on a user's hybrid with a lighter body and a shorter axle measuring
+    its saving against the stock hmmwv, silently (about 3 points of "saving" were the mass and gearing).
+    The heading names the reference; keys no packaged hybrid changes of its own conventional truck are
+    warned of; the hybrid hardware's own (its added mass, the lock-up while regenerating) are not."""
+    from isasim.optimal.compare import reference_text, reference_warning
+    from isasim.vehicle import counterpart_differences, hybridization_keys, source_files
+    assert hybridization_keys() == {"[body] added_mass_kg", "[transmission] lockup_while_regenerating"}
+    hyb = isasim.load_vehicle("hmmwv-isa")
+    assert [k for k, _, _ in counterpart_differences(hyb)] == sorted(hybridization_keys())
+    text = source_files(hyb)[-1].read_text().replace("added_mass_kg = 152.0", "added_mass_kg = 200.0\ntest_mass_kg = 4200.0")
+    mine = tmp_path / "mine.toml"
+    mine.write_text(text.replace('name = "hmmwv-isa"', 'name = "mine"') + "\n[driveline]\ndifferential_ratio = 3.08\n")
+    found = {k: (a, b) for k, a, b in counterpart_differences(isasim.load_vehicle(mine))}
+    assert found["[body] test_mass_kg"] == (4200.0, 4670.0) and found["[driveline] differential_ratio"] == (3.08, 2.56)
+    assert found["[body] added_mass_kg"] == (200.0, None)
+    diffs = [[k, a, b] for k, (a, b) in found.items()]
+    out = {"conventional": {"reference": {"vehicle": "hmmwv", "how": "the conventional vehicle mine extends",
+                                          "differences": diffs,
+                                          "not_hybridization": [d for d in diffs if d[0] not in hybridization_keys()]}}}
+    assert reference_text(out) == "savings against hmmwv (the conventional vehicle mine extends)"
+    warning = reference_warning(out)
+    assert "[body] test_mass_kg = 4200.0 (there 4670.0)" in warning and "differential_ratio = 3.08" in warning
+    assert "added_mass_kg" not in warning
+    out["conventional"]["reference"]["not_hybridization"] = []
+    assert reference_warning(out) is None
+
+
+def test_the_dp_mpg_uses_the_hybrids_fuel_density(tmp_path):
+    """With a conventional truck of another fuel density (--conventional), the DP's MPG used that truck's
+    (10.02 MPG for the DP against 9.25 for ECMS at about the same fuel, a review found): miles per gallon
+    of the hybrid's fuel, over the distance of the quasi-static conventional's trace, as before."""
+    from isasim.optimal.compare import optimal_comparison
+    t = np.arange(0.0, 121.0)
+    v = np.clip(np.minimum(t - 10.0, 60.0 - t), 0.0, None) * 0.5
+    path = tmp_path / "hill.csv"
+    path.write_text("time_s,speed_m_s\n" + "".join(f"{a:g},{b:g}\n" for a, b in zip(t, v)))
+    hyb, conv = isasim.load_vehicle("hmmwv-isa"), isasim.load_vehicle("colorado-duramax")
+    assert abs(hyb.fuel_density_kg_L / conv.fuel_density_kg_L - 1.0) > 0.01      # the case at stake
+    out = optimal_comparison(hyb, isasim.load_cycle(path), conv)
+    c = out["conventional"]
+    gallons_per_mile_conv = 1.0 / c["mpg_quasi_static"]
+    miles = c["fuel_kg_quasi_static"] / conv.fuel_density_kg_L / gallons_per_mile_conv      # in litres x miles/gal
+    assert out["dp"]["mpg"] == pytest.approx(miles / (out["dp"]["fuel_kg"] / hyb.fuel_density_kg_L), rel=1e-12)
+    assert c["reference"] == {"vehicle": "colorado-duramax", "how": "given with --conventional",
+                              "differences": [], "not_hybridization": []}

@@ -119,8 +119,25 @@ def _simulate_run(args, vehicle, cycle, dt, sampling):
     if args.charge_balance:
         if args.initial_soc is not None:
             raise InputError("--initial-soc and --charge-balance exclude each other (the balance searches it)")
+        if args.strategy == "ecms" and args.ecms_s is None:
+            return _ecms_sustaining(vehicle, cycle, strategy, dt, sampling)
         return simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt, **sampling)
     return simulate(vehicle, cycle, strategy, dt_s=dt, initial_soc=args.initial_soc, **sampling)
+
+
+def _ecms_sustaining(vehicle, cycle, strategy, dt, sampling):
+    """ECMS charge-balanced by its own method: the equivalence factor searched so that the run from the
+    vehicle's initial SOC ends there (``find_sustaining_s``, as ``isasim optimal`` does).  An ECMS of
+    fixed ``s`` drains or charges the same energy from any initial SOC, so the initial-SOC search has
+    nothing to find; where no ``s`` sustains the charge, the balance of any strategy, with the reason."""
+    from dataclasses import replace
+    from .simulation.charge_balance import find_sustaining_s, simulate_charge_balanced
+    try:
+        return find_sustaining_s(vehicle, cycle, strategy, dt_s=dt, **sampling).result
+    except InputError as exc:
+        res = simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt, **sampling)
+        why = f"no sustaining equivalence factor ({exc}); " + res.meta["charge_balance"]
+        return replace(res, meta={**res.meta, "charge_balance": why})
 
 
 def _strategy_of(args):
@@ -203,7 +220,7 @@ def cmd_map(args) -> int:
 
 def cmd_optimal(args) -> int:
     from .optimal.compare import (HEADER, OPTIMAL_FIGURE, OPTIMAL_NAME, captured_notes, grid_text, optimal_comparison,
-                                  table_rows)
+                                  reference_text, reference_warning, table_rows)
     out_dir = Path(args.out) if args.out else None
     names = [OPTIMAL_NAME, f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.png", f"{FIGURES_DIR}/{OPTIMAL_FIGURE}.svg"]
     if out_dir is not None:
@@ -213,6 +230,8 @@ def cmd_optimal(args) -> int:
     conventional = None if args.conventional is None else load_vehicle(args.conventional)
     result = optimal_comparison(vehicle, cycle, conventional, soc_points=args.soc_points, levels=args.levels,
                                 keep_runs=out_dir is not None, battery=args.dp_battery, vp_points=args.vp_points)
+    if (warning := reference_warning(result)) is not None:
+        print(f"isasim: warning: {warning}", file=sys.stderr)
     runs = result.pop("_runs", None)
     report = jsonable(result)
     if out_dir is not None:
@@ -226,7 +245,8 @@ def cmd_optimal(args) -> int:
         print(json.dumps(report, allow_nan=False))
     else:
         grid = report["dp"]["grid"]
-        print(f"{vehicle.name} on {cycle.name} (DP grid: {grid_text(grid)}, {grid['dt_s']:g} s steps)")
+        print(f"{vehicle.name} on {cycle.name} (DP grid: {grid_text(grid)}, {grid['dt_s']:g} s steps); "
+              f"{reference_text(report)}")
         print(format_table([HEADER] + table_rows(report)))
         for note in captured_notes(report):
             print(f"note: {note}")
@@ -512,8 +532,11 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--charge-balance", action="store_true",
                    help="search the initial SOC so that the run ends where it started (within 0.5 %%); where "
                         "no SOC inside the window does (a strategy that charges toward a target of its own, as "
-                        "the paper's does), correct the fuel to no net battery energy (SAE J1711) instead; the "
-                        "summary's charge_balance line says which")
+                        "the paper's does), correct the fuel to no net battery energy (SAE J1711) instead, by "
+                        "the line through two runs or, without one, at the truck's own rate (as isasim "
+                        "optimal and Table 3 do); --strategy ecms without --ecms-s: search the equivalence "
+                        "factor that ends the run where it started (within 0.2 %%). The summary's "
+                        "charge_balance line says which")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(

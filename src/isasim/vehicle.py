@@ -11,6 +11,7 @@ tables may also be VECTO ``.vmap`` / ``.vfld`` files or CSV in other units
 """
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import warnings
 from dataclasses import dataclass, field
@@ -336,15 +337,63 @@ def conventional_counterpart(vehicle: "Vehicle") -> "Vehicle | None":
     chain whose merged document has neither ``[isa]`` nor ``[battery]`` (``hmmwv`` for
     ``hmmwv-isa``), loaded; ``None`` when the chain has none (a hybrid written whole).
     Merging only adds sections, so that is the last file before the first one that has them."""
+    base = _counterpart_file(vehicle)
+    return None if base is None else load_vehicle(base)
+
+
+def _counterpart_file(vehicle) -> Path | None:
+    """The file of :func:`conventional_counterpart`, or None."""
     path = Path(vehicle.source.removesuffix(MODIFIED_SUFFIX))
     if not vehicle.is_hybrid or not path.is_file():
         return None
     base = None
     for file, doc in _extends_chain(path):
-        if "isa" in doc or "battery" in doc:
+        if any(section in doc for section in HYBRID_SECTIONS):
             break
         base = file
-    return None if base is None else load_vehicle(base)
+    return base
+
+
+#: The sections that make a vehicle a hybrid.
+HYBRID_SECTIONS = ("isa", "battery")
+#: Top-level keys that name a file rather than describe the truck.
+_LABEL_KEYS = ("extends", "name", "description")
+
+
+def counterpart_differences(vehicle: "Vehicle") -> list[tuple[str, object, object]]:
+    """How a hybrid differs from its :func:`conventional_counterpart` outside ``[isa]`` and ``[battery]``:
+    ``(key, hybrid's value, counterpart's value)`` for every key of the two merged documents that differs
+    (``"[body] added_mass_kg"``, ``152.0``, ``None`` where the counterpart does not set it), in file order.
+    Empty where the hybrid has no counterpart."""
+    base = _counterpart_file(vehicle)
+    if base is None:
+        return []
+    mine = _read_with_extends(Path(vehicle.source.removesuffix(MODIFIED_SUFFIX)))
+    theirs = _read_with_extends(base)
+    out = []
+    for key in list(mine) + [k for k in theirs if k not in mine]:
+        if key in HYBRID_SECTIONS or key in _LABEL_KEYS:
+            continue
+        a, b = mine.get(key), theirs.get(key)
+        if isinstance(a, dict) or isinstance(b, dict):
+            a, b = a if isinstance(a, dict) else {}, b if isinstance(b, dict) else {}
+            out += [(f"[{key}] {k}", a.get(k), b.get(k)) for k in list(a) + [k for k in b if k not in a]
+                    if a.get(k) != b.get(k)]
+        elif a != b:
+            out.append((key, a, b))
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def hybridization_keys() -> frozenset:
+    """The keys in which a packaged hybrid differs from its packaged conventional counterpart outside
+    ``[isa]`` and ``[battery]`` (the hardware's added mass, the lock-up while regenerating...): what
+    making a truck a hybrid changes, as opposed to a different truck."""
+    keys = set()
+    for name in PACKAGED_VEHICLES:
+        veh = load_vehicle(name)
+        keys.update(k for k, _, _ in counterpart_differences(veh))
+    return frozenset(keys)
 
 
 def load_vehicle(name_or_path) -> Vehicle:

@@ -28,7 +28,14 @@ point of the start, uncorrected; ``fuel_vs_dp_pct`` compares the two uncorrected
 the DP's own saving is below :data:`MIN_DP_SAVING_PCT` (1 % of the conventional truck's fuel: not positive,
 or of the size of the models' own differences, so the ratio means nothing); ``dp.captured_notes`` (the lines
 ``isasim optimal`` prints under its table, :func:`captured_notes`) says why, and names the runs that save
-more than the DP (they beat the "optimum", which is optimal only on its grid and in its quasi-static model).
+more than the DP (they beat the "optimum", which is optimal only on its grid and in its quasi-static model),
+the strategies that burn less fuel than the DP but save less (the two savings' conventional trucks differ),
+and how much of each strategy's fuel is correction.  ``conventional.reference`` names the conventional
+vehicle and how it was chosen (the one the hybrid extends, or ``--conventional``), with the keys in which
+the hybrid differs from it besides ``[isa]`` and ``[battery]`` (``differences``) and those of them that
+no packaged hybrid changes of its own conventional truck (``not_hybridization``: a different truck, which
+``isasim optimal`` warns of, since the savings then include the change).  The DP's MPG uses the hybrid's
+fuel density.
 ``wall_time_s``: the DP's
 compiled solve (``load_time_s`` apart: loading or compiling its kernels); for a strategy its
 run's compiled loop (``meta["wall_time_s"]``); for ECMS the whole ``s`` search, loading its
@@ -46,7 +53,7 @@ from ..simulation.charge_balance import correct_at_rate, find_sustaining_s
 from ..simulation.quasi_static import forward_trace
 from ..simulation.simulate import simulate
 from ..strategies import AdaptiveEcmsStrategy, PaperStrategy, RuleStrategy
-from ..vehicle import Vehicle, conventional_counterpart, load_vehicle
+from ..vehicle import Vehicle, conventional_counterpart, counterpart_differences, hybridization_keys, load_vehicle
 from . import dp as dp_m
 from .replay import replay
 
@@ -126,6 +133,32 @@ def _notes(dp_saving: float, conv_fwd_kg: float, conv_qs_kg: float, grid: dict, 
     return notes
 
 
+def _signed_kg(x: float) -> str:
+    """``+0.0041 kg``; a correction that rounds to zero is ``+0.0000 kg``, never ``-0.0000 kg``."""
+    return f"{round(x, 4) + 0.0:+.4f} kg"
+
+
+def _baseline_notes(out: dict, conv_fwd_kg: float, conv_qs_kg: float) -> list[str]:
+    """The notes on the fuel column: the runs that burn less than the DP but save less (their savings and
+    the DP's are against two conventional trucks), and how much of each strategy's fuel is correction."""
+    dp_kg = out["dp"]["fuel_kg"]
+    notes = []
+    below = [(name, e) for name, e in out["strategies"].items()
+             if e["fuel_kg"] < dp_kg and e["saving_pct"] <= out["dp"]["saving_pct"]]
+    if below:
+        which = ", ".join(f"{n} {e['fuel_kg']:.4f} kg" for n, e in below)
+        notes.append(f"{which} below the DP's {dp_kg:.4f} kg "
+                     f"but a smaller saving: the strategies' savings are against the forward conventional truck "
+                     f"({conv_fwd_kg:.4f} kg), the DP's against the quasi-static one along the forward trace "
+                     f"({conv_qs_kg:.4f} kg)")
+    notes.append(f"fuel charge-balanced at the truck's own J1711 rate {out['conventional']['rate_kg_per_MJ']:.4f} "
+                 f"kg/MJ, from the initial SOC: correction "
+                 + ", ".join(f"{n} {_signed_kg(e['correction_kg'])} (final SOC {e['soc_final']:.3f})"
+                             for n, e in out["strategies"].items())
+                 + f"; DP {_signed_kg(out['dp']['fuel_kg'] - out['dp']['fuel_kg_uncorrected'])}; the replay is as run")
+    return notes
+
+
 def _shares(rows: dict, dp_saving: float, conv_fwd_kg: float, conv_qs_kg: float, grid: dict, runs: dict) -> None:
     """Set ``captured_pct`` of the DP's entry and of each run (label -> entry), and the DP entry's
     ``captured_notes`` (:func:`captured_notes`), in place."""
@@ -133,6 +166,26 @@ def _shares(rows: dict, dp_saving: float, conv_fwd_kg: float, conv_qs_kg: float,
     for entry in runs.values():
         entry["captured_pct"] = captured(entry["saving_pct"], dp_saving)
     rows["dp"]["captured_notes"] = _notes(dp_saving, conv_fwd_kg, conv_qs_kg, grid, runs)
+
+
+def reference_text(out: dict) -> str:
+    """What the savings are measured against, in words: ``savings against hmmwv (the conventional vehicle
+    hmmwv-isa extends)``."""
+    ref = out["conventional"]["reference"]
+    return f"savings against {ref['vehicle']} ({ref['how']})"
+
+
+def reference_warning(out: dict) -> str | None:
+    """A warning where the hybrid differs from its conventional counterpart in keys that no packaged hybrid
+    changes of its own counterpart (:func:`isasim.vehicle.counterpart_differences`,
+    :func:`isasim.vehicle.hybridization_keys`: a different truck, not its hybrid hardware), else None."""
+    ref = out["conventional"]["reference"]
+    if not ref["not_hybridization"]:
+        return None
+    keys = ", ".join(f"{key} = {a!r} (there {'unset' if b is None else repr(b)})" for key, a, b in ref["not_hybridization"])
+    return (f"the hybrid differs from {ref['vehicle']}, the conventional truck its savings are measured against, "
+            f"in more than its hybrid hardware: {keys}; the savings include the effect of these changes (measure "
+            "against a conventional file with the same changes: --conventional FILE)")
 
 
 def captured_notes(out: dict) -> list[str]:
@@ -156,8 +209,14 @@ def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.
         if conv is None:
             raise InputError(f"--vehicle {hyb.name}: it extends no conventional vehicle; name the one to "
                              "measure the savings against with --conventional")
+        differences = [[key, a, b] for key, a, b in counterpart_differences(hyb)]
+        reference = {"vehicle": conv.name, "how": f"the conventional vehicle {hyb.name} extends",
+                     "differences": differences,
+                     "not_hybridization": [d for d in differences if d[0] not in hybridization_keys()]}
     else:
         conv = load_vehicle(conventional)
+        reference = {"vehicle": conv.name, "how": "given with --conventional", "differences": [],
+                     "not_hybridization": []}
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
     if conv.is_hybrid:
         raise InputError(f"--conventional {conv.name}: expected a vehicle without ISA")
@@ -179,7 +238,9 @@ def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.
     out = {"dp": {"fuel_kg": dp_fuel, "fuel_kg_uncorrected": opt.fuel_kg, "soc_initial": opt.soc_initial,
                   "soc_final": opt.soc_final,
                   "wall_time_s": opt.wall_time_s, "load_time_s": opt.load_time_s, "grid": opt.grid,
-                  "mpg": conv_qs["mpg"] * conv_qs["fuel_kg"] / dp_fuel, "saving_pct": dp_saving,   # same trace
+                  # the quasi-static conventional's trace and distance, the hybrid's fuel density
+                  "mpg": conv_qs["mpg"] * conv_qs["fuel_kg"] / dp_fuel * hyb.fuel_density_kg_L / conv.fuel_density_kg_L,
+                  "saving_pct": dp_saving,
                   "engine_starts": opt.engine_starts, "soc_value_kg": opt.soc_value_kg,
                   "restart_fuel_kg": prob.restart_fuel_kg, "restart_dsoc": prob.restart_dsoc,
                   "on_schedule": {"fuel_kg_uncorrected": on_schedule.fuel_kg, "soc_final": on_schedule.soc_final,
@@ -191,16 +252,18 @@ def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.
                       "fuel_vs_dp_pct": 100.0 * (rep_s["fuel_kg"] / opt.fuel_kg - 1.0)},      # both uncorrected
            "strategies": {},
            "conventional": {"fuel_kg": conv_fwd["fuel_kg"], "mpg": conv_fwd["mpg"],
-                            "fuel_kg_quasi_static": conv_qs["fuel_kg"], "mpg_quasi_static": conv_qs["mpg"]}}
+                            "fuel_kg_quasi_static": conv_qs["fuel_kg"], "mpg_quasi_static": conv_qs["mpg"],
+                            "reference": reference}}
     for name, run in balanced["strategies"].items():
         summ = run["result"].summary()
         saving = _saving(conv_fwd["fuel_kg"], summ["fuel_kg"])
         out["strategies"][name] = {"fuel_kg": summ["fuel_kg"], "soc_final": run["raw"].final_state["soc"], "mpg": summ["mpg"],
                                    "saving_pct": saving, "wall_time_s": run["wall_time_s"],
                                    "correction_kg": run["result"].fuel_correction_kg, "s": run["s"]}
+    out["conventional"]["rate_kg_per_MJ"] = rate * 1e6
     _shares(out, dp_saving, conv_fwd["fuel_kg"], conv_qs["fuel_kg"], opt.grid,
             {"DP replayed": out["replay"], **out["strategies"]})
-    out["conventional"]["rate_kg_per_MJ"] = rate * 1e6
+    out["dp"]["captured_notes"] += _baseline_notes(out, conv_fwd["fuel_kg"], conv_qs["fuel_kg"])
     if keep_runs:
         out["_runs"] = {"dp": opt, "replay": rep, **{k: v["raw"] for k, v in balanced["strategies"].items()}}
     return out

@@ -42,7 +42,7 @@ def base_strategy(alternator_load_factor: float = 1.0) -> PaperStrategy:
     return PaperStrategy(shutoff=False, regen=False, load_point=False, alternator_load_factor=alternator_load_factor)
 
 
-def correction_rate(vehicle, cycle, initial_soc: float, factors=RATE_FACTORS) -> dict:
+def correction_rate(vehicle, cycle, initial_soc: float, factors=RATE_FACTORS, **kwargs) -> dict:
     """The J1711 slope ``r`` [kg/J] of fuel against the battery's stored-energy change over runs of the
     base hybrid from ``initial_soc`` carrying ``factor`` x the electrical load.
 
@@ -50,10 +50,11 @@ def correction_rate(vehicle, cycle, initial_soc: float, factors=RATE_FACTORS) ->
     "efficiency"}``, where ``efficiency = 1 / (r LHV)`` is the fuel-to-stored-energy
     efficiency the rate implies (engine x ISA x battery charging).  Raises ValueError when
     the runs' energy changes do not spread (no slope to fit) or the slope is not positive.
+    ``kwargs`` go to :func:`simulate` (its step ``dt_s``, its output interval).
     """
     d_e, fuel = [], []
     for f in factors:
-        res = simulate(vehicle, cycle, base_strategy(f), initial_soc=initial_soc)
+        res = simulate(vehicle, cycle, base_strategy(f), initial_soc=initial_soc, **kwargs)
         d_e.append(stored_energy_J(res.vehicle.battery, res.initial_state["soc"], res.final_state["soc"]))
         fuel.append(res.totals["fuel_kg"])
     d_e, fuel = np.array(d_e), np.array(fuel)

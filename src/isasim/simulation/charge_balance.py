@@ -17,8 +17,13 @@ ends where it started (the paper: 50 % initial and final SOC).  Two methods:
    energy).  With a ``rate_kg_J`` given, ``correction = -rate dE``; otherwise two runs at
    different initial SOCs give fuel against ``dE`` and the straight line through them is
    read at ``dE = 0``; when ``dE`` does not depend on the initial SOC (no line to draw),
-   or the line does not rise (more stored energy for no more fuel), ``dE`` is converted
-   to fuel at the run's own average engine brake efficiency and ISA generator efficiency.
+   or the line does not rise (more stored energy for no more fuel), :func:`simulate_charge_balanced`
+   corrects the run at the truck's own J1711 rate on the cycle (the slope of fuel against
+   ``dE`` over the base hybrid's runs at several alternator loads,
+   :func:`isasim.simulation.ablation.correction_rate`: Table 3's and ``isasim optimal``'s
+   rate, three more runs); only where that rate cannot be fitted, and in the two-run
+   correction of a sweep (:func:`simulate_j1711`, a fixed cost of two runs), ``dE`` is
+   converted to fuel at the run's own average engine brake efficiency and ISA efficiency.
    The charge-balance text says why the search was not used.  The correction (corrected
    fuel minus the run's own) is kept in ``Result.fuel_correction_kg``, apart from the
    loop's totals: the summary's fuel, MPG and fuel energy include it
@@ -29,7 +34,7 @@ ends where it started (the paper: 50 % initial and final SOC).  Two methods:
 
 The summary's ``charge_balance`` says which was done and how large the residual or the
 correction is; ``meta["charge_balance_method"]`` is ``"search"`` or ``"j1711"`` (then
-``meta["charge_balance_fit"]`` is ``"line"`` or ``"efficiency"``, the two ways of method 2).
+``meta["charge_balance_fit"]`` is ``"line"``, ``"rate"`` or ``"efficiency"``, the ways of method 2).
 :func:`correct_at_rate` corrects any hybrid run at a given rate (Table 3's protocol,
 isasim.simulation.ablation).  :func:`find_sustaining_s` is ECMS's own method: the
 equivalence factor searched so that the run from the vehicle's initial SOC ends there.
@@ -68,7 +73,7 @@ def simulate_charge_balanced(vehicle, cycle, strategy=None, tol_soc: float = 0.0
         res = correct_at_rate(base, rate_kg_J, f"SAE J1711-style correction from the initial SOC "
                                                f"{veh.initial_soc:g}, {reason}")
         return replace(res, meta={**res.meta, "charge_balance_runs": runs + 1})
-    return _j1711_correction(veh, cycle, strategy, runs, reason, **kwargs)
+    return _j1711_correction(veh, cycle, strategy, runs, reason, rate_fallback=True, **kwargs)
 
 
 def simulate_j1711(vehicle, cycle, strategy=None, **kwargs):
@@ -152,8 +157,9 @@ def correct_at_rate(res, rate_kg_J: float, how: str):
                        "charge_balance_method", "j1711"), "charge_correction_rate_kg_J": rate_kg_J})
 
 
-def _j1711_correction(veh, cycle, strategy, runs, reason="", **kwargs):
-    """Fuel read at zero net battery energy change from two runs (SAE J1711-style)."""
+def _j1711_correction(veh, cycle, strategy, runs, reason="", rate_fallback=False, **kwargs):
+    """Fuel read at zero net battery energy change from two runs (SAE J1711-style); without a rising
+    line, at the truck's own rate (``rate_fallback``, three more runs) or the run's efficiencies."""
     from ..components.battery import stored_energy_J
     pts = []
     for s0 in (veh.initial_soc, 0.5 * (veh.initial_soc + veh.battery.soc_max)):
@@ -171,6 +177,15 @@ def _j1711_correction(veh, cycle, strategy, runs, reason="", **kwargs):
                          f"brake work (fuel {f1:.4g} kg, battery energy change {e1 / 1e6:+.3f} MJ), so the battery's "
                          f"energy cannot be converted to fuel; the vehicle does not sustain its charge "
                          f"on this cycle (run without the charge balance to see the run)")
+    elif rate_fallback and (fitted := _rate_or_none(veh, cycle, kwargs)) is not None:
+        # no line through the two runs (the energy change does not depend on the initial SOC, or the
+        # fuel does not follow it): the truck's own rate, measured on its base hybrid
+        fuel0 = f1 - fitted["rate_kg_J"] * e1
+        how = (f"SAE J1711-style correction at the truck's own rate {fitted['rate_kg_per_MJ']:.4f} kg/MJ (base "
+               f"hybrid at {', '.join(f'{x:g}' for x in fitted['factors'])} x the electrical load; "
+               f"the two runs' energy changes {e1 / 1e6:+.3f} and {e2 / 1e6:+.3f} MJ give no rising line)")
+        fit = "rate"
+        runs += len(fitted["factors"])
     else:
         # the energy change does not depend on the initial SOC (or the fuel does not follow it):
         # convert it at the run's own average efficiencies (engine brake efficiency x ISA
@@ -190,6 +205,16 @@ def _j1711_correction(veh, cycle, strategy, runs, reason="", **kwargs):
                                f"correction {correction:+.4f} kg (run dE {e1 / 1e6:+.3f} MJ)"),
             "charge_balance_method": "j1711", "charge_balance_fit": fit, "charge_balance_runs": runs + 2}
     return replace(base, fuel_correction_kg=correction, meta=meta)
+
+
+def _rate_or_none(veh, cycle, kwargs):
+    """:func:`~isasim.simulation.ablation.correction_rate` from the vehicle's initial SOC (the run's
+    step and output interval), or None where it cannot be fitted."""
+    from .ablation import correction_rate
+    try:
+        return correction_rate(veh, cycle, veh.initial_soc, **kwargs)
+    except ValueError:
+        return None
 
 
 class SustainingS(NamedTuple):

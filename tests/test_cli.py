@@ -436,6 +436,9 @@ def test_run_hybrid_options(capsys):
     assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "nycc", "--charge-balance"]) == 0
     out = capsys.readouterr().out
     assert "charge balance:" in out and "engine off" in out
+    # what the regeneration row counts (with --no-regen --no-load-point the alternator's braking work is there)
+    assert next(line for line in out.splitlines() if line.startswith("regeneration")).endswith(
+        "kJ (generated while braking, unfuelled)")
     soc_row = next(line for line in out.splitlines() if line.startswith("state of charge"))
     assert soc_row.endswith("(fraction)")                    # every number printed carries its unit
     # the simulation time is one run's; the balance's runs are counted and timed on their own row

@@ -438,7 +438,7 @@ def format_summary(s: dict, balance_runs: int | None = None, balance_wall_s: flo
             ("engine off", _num(s["engine_off_time_s"], ".1f"), f"s ({s['engine_starts']} restarts)"),
             ("ISA motor / generator", f"{_num(s['isa_motor_energy_kJ'], '.0f')} / "
                                       f"{_num(s['isa_generator_energy_kJ'], '.0f')}", "kJ (shaft)"),
-            ("regeneration", _num(s["regen_energy_kJ"], ".0f"), "kJ"),
+            ("regeneration", _num(s["regen_energy_kJ"], ".0f"), "kJ (generated while braking, unfuelled)"),
         ]
     rows += [
         ("energy audit error", _num(s["energy_audit_rel_error"], ".1e"), "(relative)"),
@@ -525,7 +525,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"ECMS / A-ECMS equivalence factor [-], from 0 to {ECMS_S_LIMIT:g} (default 2.5; the "
                         "sustaining one is searched by isasim.simulation.charge_balance.find_sustaining_s)")
     h.add_argument("--no-shutoff", action="store_true", help="never stop the engine at rest")
-    h.add_argument("--no-regen", action="store_true", help="no regenerative braking")
+    h.add_argument("--no-regen", action="store_true",
+                   help="no regenerative braking (with --no-load-point the ISA still generates the "
+                        "electrical load while braking, as an alternator does: its regeneration row is that)")
     h.add_argument("--no-load-point", action="store_true", help="no load-point shifting: the ISA a plain alternator carrying the electrical load")
     h.add_argument("--initial-soc", type=_parse_soc, metavar="FRACTION",
                    help="initial state of charge, inside the battery's SOC window (default: the vehicle file's)")

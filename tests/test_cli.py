@@ -506,6 +506,107 @@ def test_force_says_it_replaces_the_whole_directory(capsys, short_cycle, tmp_pat
         assert "the whole directory" in " ".join(capsys.readouterr().out.split()), command
 
 
+# ---------------------------------------------------------------- --force and files isasim did not write
+FOREIGN = b"mine, not isasim's\n"
+
+
+def tree(directory):
+    """Every file and folder below ``directory``: relative path -> bytes (None for a folder)."""
+    return {p.relative_to(directory).as_posix(): None if p.is_dir() else p.read_bytes()
+            for p in sorted(Path(directory).rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory, short_cycle):
+    """A saved run of the 90 s schedule (isasim run --out): its three files."""
+    out = tmp_path_factory.mktemp("saved") / "run"
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--out", str(out)]) == 0
+    return out
+
+
+def output_with(tmp_path, saved_run, foreign):
+    """An output directory of isasim's files (a run at the top and in runs/isa/, figure files in both
+    figures/ folders) with the file ``foreign`` written below it (its folders made as needed)."""
+    import shutil
+    out = tmp_path / "o"
+    shutil.copytree(saved_run, out)
+    shutil.copytree(saved_run, out / "runs" / "isa")
+    for figures in (out / "figures", out / "runs" / "isa" / "figures"):
+        figures.mkdir()
+        (figures / "fig09_speed.png").write_bytes(b"png")
+        (figures / "fig09_speed.svg").write_bytes(b"svg")
+    (out / foreign).parent.mkdir(parents=True, exist_ok=True)
+    (out / foreign).write_bytes(FOREIGN)
+    return out
+
+
+# (the foreign file written, the path the refusal names: its first entry isasim does not write)
+FOREIGN_CASES = [("figures/notes.txt", "figures/notes.txt"),          # the reviewer's case
+                 ("figures/x.png/notes.txt", "figures/x.png"),        # a folder named like a figure
+                 ("runs/isa/notes.txt", "runs/isa/notes.txt"),        # reproduce's runs/<run>/
+                 ("runs/isa/figures/a/b/notes.txt", "runs/isa/figures/a"),
+                 ("runs/notes.txt", "runs/notes.txt")]                # a file where a run's folder goes
+
+
+@pytest.mark.parametrize("command, foreign, named",   # plot replaces figures/: only what is below it counts
+                         [(c, f, n) for f, n in FOREIGN_CASES for c in ("run", "map", "optimal", "reproduce", "plot")
+                          if c != "plot" or f.startswith("figures/")])
+def test_force_refuses_a_foreign_file_below_the_top(capsys, short_cycle, saved_run, tmp_path, monkeypatch,
+                                                    command, foreign, named):
+    """--force replaced a directory whose top held only isasim's names, whatever they held: `run --plot`,
+    a notes.txt put into figures/, then `run --force` removed notes.txt (the check listed the top level
+    only).  Every command with --force refuses, naming the first foreign path, and changes nothing."""
+    out = output_with(tmp_path, saved_run, foreign)
+    before = tree(out)
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("worked although --out holds a foreign file")
+    monkeypatch.setattr(isasim.reproduce, "simulate_runs", no_work)
+    monkeypatch.setattr(isasim.cli, "simulate", no_work)
+    checked, shown = out, named
+    argv = {"run": ["run", "--vehicle", "hmmwv", "--cycle", short_cycle, "--out", str(out)],
+            "map": ["map", "--vehicle", "hmmwv", "--out", str(out)],
+            "optimal": ["optimal", "--vehicle", "hmmwv-isa", "--cycle", short_cycle, "--out", str(out)],
+            "reproduce": ["reproduce", "--out", str(out)],
+            "plot": ["plot", str(out)]}[command]
+    if command == "plot":
+        checked, shown = out / "figures", named.removeprefix("figures/")
+    _, err = assert_input_error(main(argv + ["--force"]), capsys.readouterr(),
+                                f"{checked}: holds {shown}, which is not part of", "nothing was changed")
+    assert err.count("\n") == 1
+    assert tree(out) == before and (out / foreign).read_bytes() == FOREIGN
+    assert sorted(os.listdir(tmp_path)) == ["o"]                  # no staging directory left
+
+
+def test_force_still_replaces_isasim_output_in_subdirectories(capsys, saved_run, tmp_path, monkeypatch):
+    """What isasim writes below the top (figure files, a run in runs/<run>/ with its own figures) is
+    still replaced as a whole: by run --force, and by reproduce --force (a short schedule, no figures)."""
+    monkeypatch.setattr(isasim.reproduce, "CYCLE", "nycc")
+    out = output_with(tmp_path, saved_run, "runs/isa/figures/fig10_power.png")
+    assert main(["run", "--vehicle", "hmmwv", "--cycle", "nycc", "--out", str(out), "--force"]) == 0
+    assert sorted(os.listdir(out)) == ["result.json", "summary.json", "timeseries.parquet"]
+    out = output_with(tmp_path / "again", saved_run, "figures/fig10_power.svg")
+    report = isasim.reproduce.reproduce(out, True, figures=False, log=lambda text: None)
+    assert sorted(os.listdir(out)) == ["runs", "summary.json"] and report["cycle"] == "nycc"
+    assert not (out / "runs" / "isa" / "figures").exists()
+
+
+def test_run_plot_then_a_note_in_figures_then_force(capsys, tmp_path):
+    """The reviewer's steps: the note in figures/ survives `run --force` byte for byte; removed, the
+    directory is replaced."""
+    out = tmp_path / "runC"
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "nycc", "--out", str(out), "--plot"]) == 0
+    (out / "figures" / "notes.txt").write_bytes(FOREIGN)
+    before = tree(out)
+    capsys.readouterr()
+    argv = ["run", "--vehicle", "hmmwv-isa", "--cycle", "nycc", "--dt", "0.05", "--out", str(out), "--force"]
+    assert_input_error(main(argv), capsys.readouterr(), f"{out}: holds figures/notes.txt, which is not part of")
+    assert tree(out) == before
+    (out / "figures" / "notes.txt").unlink()
+    assert main(argv) == 0
+    assert sorted(os.listdir(out)) == ["result.json", "summary.json", "timeseries.parquet"]
+
+
 def test_a_closed_pipe_is_not_a_traceback():
     """`isasim map --json | head -c 20`: the reader stops early; no BrokenPipeError traceback."""
     proc = subprocess.run(f"{sys.executable} -m isasim map --vehicle hmmwv --json | head -c 20",

@@ -176,6 +176,48 @@ def test_staged_directory_failure_and_foreign_files(tmp_path):
             os.chdir(tmp_path)
 
 
+def test_check_output_dir_looks_below_the_top(tmp_path):
+    """The first entry isasim does not write, depth first in sorted order, relative to the directory:
+    a foreign file or folder, a file where isasim writes a folder (and the reverse), a link."""
+    out = tmp_path / "d"
+    for name in ("summary.json", "runs/isa/result.json", "runs/isa/figures/fig09_speed.png", "figures/a.svg"):
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text("x")
+    check_output_dir(out, force=True)
+    for foreign, named in [("runs/isa/figures/z/notes.txt", "runs/isa/figures/z"), ("figures/b.txt", "figures/b.txt"),
+                           ("runs/isa/map.json/x", "runs/isa/map.json"), ("runs/a.json", "runs/a.json")]:
+        (out / foreign).parent.mkdir(parents=True, exist_ok=True)
+        (out / foreign).write_text("mine")
+        with pytest.raises(InputError, match=f"{out}: holds {named}, which is not part of .*nothing was changed"):
+            check_output_dir(out, force=True)
+        (out / foreign).unlink()
+        if (out / foreign).parent != (out / named).parent:
+            (out / named).rmdir()
+    os.symlink(tmp_path, out / "figures" / "c.png")                 # a link: not isasim's
+    with pytest.raises(InputError, match="holds figures/c.png, which"):
+        check_output_dir(out, force=True)
+    os.unlink(out / "figures" / "c.png")
+    check_output_dir(out, force=True)
+
+
+def test_a_figures_folder_holds_only_figure_files(tmp_path):
+    """isasim plot and a sweep's figures replace figures/ only if it holds figure files, nothing below:
+    a folder named like a figure was removed with what it held."""
+    figures = tmp_path / "figures"
+    (figures / "x.png").mkdir(parents=True)
+    (figures / "x.png" / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match=f"{figures}: holds x.png, which is not part of"):
+        with staged_directory(figures, True, holds="figures") as tmp:
+            (tmp / "y.png").write_text("new")
+    assert (figures / "x.png" / "notes.txt").read_text() == "mine"
+    (figures / "x.png" / "notes.txt").unlink()
+    (figures / "x.png").rmdir()
+    (figures / "x.png").write_text("old")
+    with staged_directory(figures, True, holds="figures") as tmp:
+        (tmp / "y.png").write_text("new")
+    assert os.listdir(figures) == ["y.png"]
+
+
 def test_output_entries_cover_what_isasim_writes():
     from isasim.reproduce import FIGURES_DIR, REPORT_NAME, RUNS_DIR, SUMMARY_NAME
     from isasim.simulation.storage import FILES

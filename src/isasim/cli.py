@@ -314,8 +314,7 @@ def cmd_plot(args) -> int:
     check_outputs(out.parent, [REPORT_NAME] if lift else [], args.force)
     start = time.perf_counter()
     # the figures (and report.html, summary.json) are replaced as a whole when complete: no old figure stays
-    with staged_directory(out, args.force, names, allowed=lambda name: name.endswith((".png", ".svg")),
-                          lift=lift) as tmp:
+    with staged_directory(out, args.force, names, holds="figures", lift=lift) as tmp:
         figures = write_figures(builders, tmp, log=lambda text: _note(text.rstrip()))
         if lift:
             from .report import render_html

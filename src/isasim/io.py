@@ -19,7 +19,7 @@ temporary sibling (``.NAME.isasim-PID-XXXXXXXX``) that is renamed into place onc
 so the directory is either absent, the previous complete output or the new one, also
 after a Ctrl-C (:mod:`isasim.interrupts`); ``force`` replaces the previous one at the end,
 as a whole (no old figure stays beside the new ones), and only if it holds nothing but
-what isasim writes (:data:`OUTPUT_ENTRIES`).
+what isasim writes, in its folders too (:data:`OUTPUT_ENTRIES`, :func:`foreign_entry`).
 
 A process killed outright (SIGKILL, a power cut) cannot clean up: its siblings stay.
 The next :func:`check_output_dir` in the same folder sweeps them (:func:`sweep_stale`): a
@@ -51,9 +51,14 @@ from . import interrupts
 from .errors import InputError
 
 #: What isasim writes at the top of an output directory (a saved run, a reproduce job): with
-#: ``force``, :func:`staged_directory` replaces a directory that holds nothing else.
+#: ``force``, :func:`staged_directory` replaces a directory that holds nothing else, below its top
+#: included (:func:`foreign_entry`).
 OUTPUT_ENTRIES = frozenset({"summary.json", "timeseries.parquet", "result.json", "figures", "runs", "report.html",
                             "map.json", "optimal.json"})
+#: The folders among :data:`OUTPUT_ENTRIES` and what each holds (a kind of :func:`foreign_entry`).
+OUTPUT_FOLDERS = {"figures": "figures", "runs": "runs"}
+#: The files of a ``figures`` folder.
+FIGURE_SUFFIXES = (".png", ".svg")
 
 
 #: A staging sibling's name: ``.NAME.isasim-PID-XXXXXXXX`` (tempfile's 8-character suffix), with
@@ -187,12 +192,13 @@ def _existing_parent(folder: Path) -> Path:
     return parent
 
 
-def check_output_dir(out_dir, names=(), force=False, allowed=None) -> None:
+def check_output_dir(out_dir, names=(), force=False, holds="output") -> None:
     """Raise :class:`InputError` unless :func:`staged_directory` can write ``out_dir`` as a whole.
 
     First sweeps the stale staging siblings of ``out_dir``'s folder (:func:`sweep_stale`).
-    ``out_dir`` must be new, an empty directory, or (with ``force``) one that holds only
-    :data:`OUTPUT_ENTRIES` (or the entries for which ``allowed(name)`` is true); ``names``
+    ``out_dir`` must be new, an empty directory, or (with ``force``) one that holds nothing, at
+    any depth, but what isasim writes into a folder of the kind ``holds`` (:func:`foreign_entry`:
+    ``"output"``, or ``"figures"`` for ``isasim plot``'s figures folder); ``names``
     (what the command writes, in order) choose the file the "already exists" message names.  The folder the staging directory goes into is tested
     by creating and removing a directory in it (``os.access`` says yes to root on /proc).
     """
@@ -209,12 +215,7 @@ def check_output_dir(out_dir, names=(), force=False, allowed=None) -> None:
         cwd = Path.cwd().resolve()
         if out.resolve() == cwd or out.resolve() in cwd.parents:
             raise InputError(f"{out}: is the current directory or holds it; give a directory for the outputs")
-        allowed = allowed or OUTPUT_ENTRIES.__contains__
-        foreign = [e for e in entries if not allowed(e)]
-        if foreign:
-            raise InputError(f"{out}: holds {foreign[0]}, which is not part of a run's, a map's or reproduce's "
-                             "output; give a new or empty directory (--force replaces only such an output "
-                             "directory, as a whole)")
+        _refuse_foreign(out, holds)
         if entries and not force:
             first = next((n for n in names if os.path.lexists(out / n)), entries[0])
             raise InputError(f"{out / first}: already exists (use --force, or force=True in Python, to replace "
@@ -224,6 +225,57 @@ def check_output_dir(out_dir, names=(), force=False, allowed=None) -> None:
         os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.isasim-{os.getpid()}-probe-", dir=parent))
     except OSError as exc:
         raise InputError(f"{out}: cannot write into {parent} ({exc.strerror or exc})") from None
+
+
+def foreign_entry(directory, holds="output") -> str | None:
+    """The first entry below ``directory`` (depth first, in sorted order; its path relative to
+    ``directory``, '/'-separated) that isasim does not write into a folder of the kind ``holds``, or None.
+
+    ``"output"``: an output directory (a saved run, a map, an optimum, a reproduce job):
+    :data:`OUTPUT_ENTRIES`, of which ``figures/`` (``"figures"``) holds only figure files
+    (:data:`FIGURE_SUFFIXES`) and ``runs/`` (``"runs"``) only folders, each a saved run, itself an
+    ``"output"`` (isasim may have written any output there, e.g. ``isasim plot DIR/runs/isa``'s figures).
+    A link, a file where isasim writes a folder and a folder where it writes a file are foreign.
+    An unreadable folder raises :class:`OSError`.
+    """
+    with os.scandir(directory) as it:
+        entries = sorted(it, key=lambda entry: entry.name)
+    for entry in entries:
+        kind = _kind_of(holds, entry.name)
+        if kind == "file":
+            if not entry.is_file(follow_symlinks=False):
+                return entry.name
+        elif kind is None or not entry.is_dir(follow_symlinks=False):
+            return entry.name
+        else:
+            below = foreign_entry(entry.path, kind)
+            if below is not None:
+                return f"{entry.name}/{below}"
+    return None
+
+
+def _kind_of(holds: str, name: str) -> str | None:
+    """What isasim writes as ``name`` into a folder of the kind ``holds`` (:func:`foreign_entry`):
+    ``"file"``, the kind of a folder, or None (nothing of isasim's has that name there)."""
+    if holds == "output":
+        return OUTPUT_FOLDERS.get(name, "file" if name in OUTPUT_ENTRIES else None)
+    if holds == "figures":
+        return "file" if name.endswith(FIGURE_SUFFIXES) else None
+    if holds == "runs":
+        return "output"
+    return None
+
+
+def _refuse_foreign(out: Path, holds: str) -> None:
+    """:class:`InputError` naming the first entry of ``out`` that isasim did not write (:func:`foreign_entry`)."""
+    try:
+        foreign = foreign_entry(out, holds)
+    except OSError as exc:
+        raise InputError(f"{exc.filename or out}: cannot read ({exc.strerror or exc})") from None
+    if foreign is not None:
+        raise InputError(f"{out}: holds {foreign}, which is not part of a run's, a map's or reproduce's "
+                         "output, so nothing was changed; give a new or empty directory (--force replaces "
+                         "only such an output directory, as a whole)")
 
 
 def sweep_stale(parent) -> list[Path]:
@@ -300,7 +352,7 @@ def _only_isasim_entries(path: Path, kind) -> bool:
 
 
 @contextlib.contextmanager
-def staged_directory(out_dir, force=False, names=(), allowed=None, lift=()):
+def staged_directory(out_dir, force=False, names=(), holds="output", lift=()):
     """Yield an empty temporary sibling of ``out_dir``; rename it to ``out_dir`` when the block ends.
 
     An exception (or a Ctrl-C on the command line) inside the block removes it and leaves
@@ -310,7 +362,7 @@ def staged_directory(out_dir, force=False, names=(), allowed=None, lift=()):
     namesakes in the same step (``isasim plot``: ``report.html`` beside ``figures/``).
     """
     out = Path(out_dir)
-    check_output_dir(out, names, force, allowed)
+    check_output_dir(out, names, force, holds)
     _mkdir(out.absolute().parent)
     holder = []
 
@@ -371,5 +423,5 @@ def _write(path: Path, content) -> None:
         path.write_text(json_text(content), encoding="utf-8", newline="")
 
 
-__all__ = ["check_outputs", "check_output_dir", "staged_directory", "sweep_stale", "OUTPUT_ENTRIES", "STALE_AGE_S",
-           "write_files", "json_text", "jsonable", "read_json"]
+__all__ = ["check_outputs", "check_output_dir", "staged_directory", "sweep_stale", "foreign_entry", "OUTPUT_ENTRIES",
+           "STALE_AGE_S", "write_files", "json_text", "jsonable", "read_json"]

@@ -88,8 +88,7 @@ def write_sweep_figures(directory, force=False, log=None) -> dict:
     builders = sweep_builders(df, df.attrs["sweep"].get("parameters", []))
     names = figure_files([stem for stem, _ in builders])
     check_outputs(d, [REPORT_NAME], force)
-    with staged_directory(d / FIGURES_DIR, force, names, allowed=lambda n: n.endswith((".png", ".svg")),
-                          lift=(REPORT_NAME,)) as tmp:
+    with staged_directory(d / FIGURES_DIR, force, names, holds="figures", lift=(REPORT_NAME,)) as tmp:
         figures = write_figures(builders, tmp, log=log)
         final = {stem: [d / FIGURES_DIR / Path(p).name for p in paths] for stem, paths in figures.items()}
         write_files(tmp, {REPORT_NAME: render_html(df, figures)})

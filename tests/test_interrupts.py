@@ -200,6 +200,21 @@ def test_check_output_dir_looks_below_the_top(tmp_path):
     check_output_dir(out, force=True)
 
 
+def test_a_foreign_file_that_comes_in_while_the_block_runs_is_kept(tmp_path):
+    """The check before the work is made again where the previous output is replaced: a file written
+    into it meanwhile (reproduce takes minutes) refuses the swap; the previous output stays as it was."""
+    out = tmp_path / "d"
+    with staged_directory(out) as tmp:
+        (tmp / "figures").mkdir()
+        (tmp / "figures" / "a.png").write_text("old")
+    with pytest.raises(InputError, match="holds figures/notes.txt, which is not part of"):
+        with staged_directory(out, force=True) as tmp:
+            (tmp / "summary.json").write_text("new")
+            (out / "figures" / "notes.txt").write_text("mine")
+    assert sorted(os.listdir(tmp_path)) == ["d"]
+    assert (out / "figures" / "notes.txt").read_text() == "mine" and (out / "figures" / "a.png").read_text() == "old"
+
+
 def test_a_figures_folder_holds_only_figure_files(tmp_path):
     """isasim plot and a sweep's figures replace figures/ only if it holds figure files, nothing below:
     a folder named like a figure was removed with what it held."""

@@ -357,7 +357,8 @@ def staged_directory(out_dir, force=False, names=(), holds="output", lift=()):
 
     An exception (or a Ctrl-C on the command line) inside the block removes it and leaves
     ``out_dir`` as it was.  ``force``: a previous ``out_dir`` (see :func:`check_output_dir`,
-    which is called again here) is replaced at the end.  ``lift``: names of files written
+    which is called again here) is replaced at the end, checked once more for what isasim did
+    not write (``holds``) right before it is moved aside.  ``lift``: names of files written
     into the staging directory that go to ``out_dir``'s parent instead, replacing their
     namesakes in the same step (``isasim plot``: ``report.html`` beside ``figures/``).
     """
@@ -378,17 +379,19 @@ def staged_directory(out_dir, force=False, names=(), holds="output", lift=()):
         holder.append(tmp)
         try:
             yield tmp
-            _swap(tmp, out, force, lift)
+            _swap(tmp, out, force, holds, lift)
         finally:
             remove()
 
 
-def _swap(tmp: Path, out: Path, force: bool, lift=()) -> None:
-    """Rename ``tmp`` to ``out``; an existing ``out`` is first moved aside (``force``), then removed."""
+def _swap(tmp: Path, out: Path, force: bool, holds="output", lift=()) -> None:
+    """Rename ``tmp`` to ``out``; an existing ``out`` is first moved aside (``force``), then removed,
+    unless a file isasim did not write came into it while the block ran (:func:`foreign_entry`)."""
     old = None
     with interrupts.critical():
         try:
             if out.exists() and force and any(out.iterdir()):
+                _refuse_foreign(out, holds)
                 old = Path(tempfile.mkdtemp(prefix=f".{out.name}.isasim-{os.getpid()}-old-", dir=tmp.parent))
                 os.replace(out, old / "previous")
             os.replace(tmp, out)                   # replaces an empty directory; refuses a full one

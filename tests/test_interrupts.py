@@ -281,6 +281,7 @@ def test_the_sweep_removes_only_stale_siblings_isasim_made(tmp_path):
     sibling(f".job.isasim-{dead}-probe-ijkl9012")
     sibling(f".job.isasim-{live}-mnop3456", "summary.json")                  # a live job: kept
     sibling(f".job.isasim-{dead}-qrst7890", "summary.json", "notes.txt")     # holds a user's file: kept
+    sibling(f".job.isasim-{dead}-cdef1234", "runs/isa/notes.txt")            # and below its top: kept
     sibling(f".job.isasim-{dead}-probe-uvwx1234", "x.txt")                     # a probe is empty: kept
     sibling(".job.isasim-mine")                                                # not isasim's name: kept
     (tmp_path / f".other.isasim-{dead}-abcd5678").write_text("a file, not a directory: kept")
@@ -289,7 +290,8 @@ def test_the_sweep_removes_only_stale_siblings_isasim_made(tmp_path):
     isasim.simulate("hmmwv", "nycc").save(tmp_path / "run")
     kept = sorted(os.listdir(tmp_path))
     assert kept == sorted(["run", f".job.isasim-{live}-mnop3456", f".job.isasim-{dead}-qrst7890",
-                           f".job.isasim-{dead}-probe-uvwx1234", ".job.isasim-mine", f".other.isasim-{dead}-abcd5678"])
+                           f".job.isasim-{dead}-probe-uvwx1234", ".job.isasim-mine", f".other.isasim-{dead}-abcd5678",
+                           f".job.isasim-{dead}-cdef1234"])
     assert (tmp_path / f".job.isasim-{dead}-qrst7890" / "notes.txt").read_text() == "x"
 
 
@@ -311,6 +313,12 @@ def test_a_swap_cut_short_gets_its_previous_output_back(tmp_path):
     check_output_dir(tmp_path / "other")
     assert sorted(os.listdir(tmp_path)) == ["job"]
     assert json.loads((tmp_path / "job" / "summary.json").read_text()) == {"previous": True}
+    # a set-aside output holding a file isasim did not write below its top: not removed
+    stale = tmp_path / f".job.isasim-{dead}-old-ijkl9012" / "previous" / "figures"
+    stale.mkdir(parents=True)
+    (stale / "notes.txt").write_text("mine")
+    check_output_dir(tmp_path / "other")
+    assert (stale / "notes.txt").read_text() == "mine"
 
 
 CTRL_C_IN_A_CACHE_WRITE = """

@@ -59,6 +59,8 @@ OUTPUT_ENTRIES = frozenset({"summary.json", "timeseries.parquet", "result.json",
 OUTPUT_FOLDERS = {"figures": "figures", "runs": "runs"}
 #: The files of a ``figures`` folder.
 FIGURE_SUFFIXES = (".png", ".svg")
+#: The hidden file :func:`write_files` writes before renaming it into place (``.NAME.PID.tmp``).
+TMP_NAME = re.compile(r"\..+\.[0-9]+\.tmp")
 
 
 #: A staging sibling's name: ``.NAME.isasim-PID-XXXXXXXX`` (tempfile's 8-character suffix), with
@@ -227,7 +229,7 @@ def check_output_dir(out_dir, names=(), force=False, holds="output") -> None:
         raise InputError(f"{out}: cannot write into {parent} ({exc.strerror or exc})") from None
 
 
-def foreign_entry(directory, holds="output") -> str | None:
+def foreign_entry(directory, holds="output", tmp_files=False) -> str | None:
     """The first entry below ``directory`` (depth first, in sorted order; its path relative to
     ``directory``, '/'-separated) that isasim does not write into a folder of the kind ``holds``, or None.
 
@@ -235,12 +237,16 @@ def foreign_entry(directory, holds="output") -> str | None:
     :data:`OUTPUT_ENTRIES`, of which ``figures/`` (``"figures"``) holds only figure files
     (:data:`FIGURE_SUFFIXES`) and ``runs/`` (``"runs"``) only folders, each a saved run, itself an
     ``"output"`` (isasim may have written any output there, e.g. ``isasim plot DIR/runs/isa``'s figures).
-    A link, a file where isasim writes a folder and a folder where it writes a file are foreign.
-    An unreadable folder raises :class:`OSError`.
+    ``"staging"``: a staging sibling (an output or a figures folder); ``"old"``: a ``-old-`` one
+    (``previous``, a staging's content); ``"probe"``: nothing.  A link, a file where isasim writes a
+    folder and a folder where it writes a file are foreign; ``tmp_files``: :data:`TMP_NAME` files are
+    not (what a killed :func:`write_files` left).  An unreadable folder raises :class:`OSError`.
     """
     with os.scandir(directory) as it:
         entries = sorted(it, key=lambda entry: entry.name)
     for entry in entries:
+        if tmp_files and TMP_NAME.fullmatch(entry.name) and entry.is_file(follow_symlinks=False):
+            continue
         kind = _kind_of(holds, entry.name)
         if kind == "file":
             if not entry.is_file(follow_symlinks=False):
@@ -248,7 +254,7 @@ def foreign_entry(directory, holds="output") -> str | None:
         elif kind is None or not entry.is_dir(follow_symlinks=False):
             return entry.name
         else:
-            below = foreign_entry(entry.path, kind)
+            below = foreign_entry(entry.path, kind, tmp_files)
             if below is not None:
                 return f"{entry.name}/{below}"
     return None
@@ -263,6 +269,10 @@ def _kind_of(holds: str, name: str) -> str | None:
         return "file" if name.endswith(FIGURE_SUFFIXES) else None
     if holds == "runs":
         return "output"
+    if holds == "staging":
+        return _kind_of("output", name) or _kind_of("figures", name)
+    if holds == "old":
+        return "staging" if name == "previous" else None
     return None
 
 
@@ -283,7 +293,8 @@ def sweep_stale(parent) -> list[Path]:
 
     Stale: the name matches :data:`STAGING_NAME`, it is a directory (not a link), its PID is not
     this process, and that process is gone or the sibling is older than :data:`STALE_AGE_S`.  It is
-    removed only if it holds nothing but what isasim writes (:func:`_only_isasim_entries`); a stale
+    removed only if it holds nothing, at any depth, but what isasim writes there (:func:`foreign_entry`,
+    the kind ``staging``, ``old`` or ``probe``, with :data:`TMP_NAME` files); a stale
     ``-old-`` sibling whose ``previous`` output has no namesake in ``parent`` is first put back
     as ``NAME`` (a swap cut short between its two renames).  Errors are ignored: a sweep never
     stops a write."""
@@ -291,7 +302,7 @@ def sweep_stale(parent) -> list[Path]:
     swept = []
     for path, match in stale_dirs(parent, STAGING_NAME):
         try:
-            if not _only_isasim_entries(path, match["kind"]):
+            if foreign_entry(path, match["kind"] or "staging", tmp_files=True) is not None:
                 continue
             previous, target = path / "previous", parent / match["name"]
             if match["kind"] == "old" and previous.is_dir() and not os.path.lexists(target):
@@ -335,20 +346,6 @@ def _stale(path: Path, pid: int) -> bool:
     except OSError:                         # EPERM: it exists (another user's)
         pass
     return time.time() - path.stat().st_mtime > STALE_AGE_S
-
-
-def _only_isasim_entries(path: Path, kind) -> bool:
-    """Whether a staging sibling holds only what isasim puts there: the output entries
-    (:data:`OUTPUT_ENTRIES`), figure files (``isasim plot`` stages the figures folder), the
-    hidden ``.NAME.PID.tmp`` files of :func:`write_files`, or (``-old-``) one ``previous`` output;
-    a ``probe-`` sibling is empty."""
-    entries = os.listdir(path)
-    if kind == "probe":
-        return not entries
-    if kind == "old":
-        return all(e == "previous" for e in entries)
-    return all(e in OUTPUT_ENTRIES or e.endswith((".png", ".svg")) or re.fullmatch(r"\..+\.[0-9]+\.tmp", e)
-               for e in entries)
 
 
 @contextlib.contextmanager

@@ -43,7 +43,8 @@ with interrupts.guard():
 MAP_NAME = "map.json"   # written by ``isasim map --out``
 #: The output directory commands' --force: the directory is written as a whole (docs/OUTPUT.md section 2).
 FORCE_HELP = ("replace --out if it already holds isasim output: the whole directory, whatever run, map, "
-              "optimal or reproduce output it holds (a directory with other files is never replaced)")
+              "optimal or reproduce output it holds (a directory with any other file, also in figures/ or "
+              "runs/<run>/, is never replaced)")
 EXIT_OK = 0
 EXIT_INPUT = 2
 EXIT_INVALID = 3      # the run finished but its result is physically invalid (see simulation/checks.py)
@@ -652,13 +653,14 @@ def build_parser() -> argparse.ArgumentParser:
                           "with each run (or --vehicle)."),
         epilog="examples:\n  isasim plot isasim-out\n  isasim plot results/ --force\n"
                "  isasim plot runs/a --vehicle my_truck.toml\n\n"
-               "Writes RESULT_DIR/figures/*.png and *.svg; existing files are only\n"
-               "overwritten with --force.")
+               "Writes RESULT_DIR/figures/*.png and *.svg; existing figures are only\n"
+               "replaced, as a whole, with --force.")
     p.add_argument("result_dir", metavar="RESULT_DIR",
                    help="directory written by 'isasim reproduce', 'isasim run --out' or 'isasim sweep'")
     p.add_argument("--vehicle", metavar="NAME_OR_TOML",
                    help="vehicle for the maps and the audit (default: the one saved with the run)")
-    p.add_argument("--force", action="store_true", help="overwrite existing figures")
+    p.add_argument("--force", action="store_true",
+                   help="replace RESULT_DIR/figures as a whole (never one holding anything but figure files)")
     p.set_defaults(func=cmd_plot)
     return parser
 

@@ -319,6 +319,13 @@ def test_a_swap_cut_short_gets_its_previous_output_back(tmp_path):
     (stale / "notes.txt").write_text("mine")
     check_output_dir(tmp_path / "other")
     assert (stale / "notes.txt").read_text() == "mine"
+    # ... but put back when its namesake is absent, whatever it holds (putting back removes nothing)
+    cut = tmp_path / f".job2.isasim-{dead}-old-mnop3456" / "previous" / "figures"
+    cut.mkdir(parents=True)
+    (cut / "notes.txt").write_text("mine")
+    check_output_dir(tmp_path / "other")
+    assert (tmp_path / "job2" / "figures" / "notes.txt").read_text() == "mine"
+    assert not cut.parents[1].exists()
 
 
 CTRL_C_IN_A_CACHE_WRITE = """

@@ -292,21 +292,22 @@ def sweep_stale(parent) -> list[Path]:
     """Remove the stale staging siblings isasim left in ``parent`` (see the module); return them.
 
     Stale: the name matches :data:`STAGING_NAME`, it is a directory (not a link), its PID is not
-    this process, and that process is gone or the sibling is older than :data:`STALE_AGE_S`.  It is
-    removed only if it holds nothing, at any depth, but what isasim writes there (:func:`foreign_entry`,
-    the kind ``staging``, ``old`` or ``probe``, with :data:`TMP_NAME` files); a stale
-    ``-old-`` sibling whose ``previous`` output has no namesake in ``parent`` is first put back
-    as ``NAME`` (a swap cut short between its two renames).  Errors are ignored: a sweep never
-    stops a write."""
+    this process, and that process is gone or the sibling is older than :data:`STALE_AGE_S`.  A
+    stale ``-old-`` sibling whose ``previous`` output has no namesake in ``parent`` is first put
+    back as ``NAME``, whatever it holds (a swap cut short between its two renames).  Then the
+    sibling is removed only if it holds nothing, at any depth, but what isasim writes there
+    (:func:`foreign_entry`, the kind ``staging``, ``old`` or ``probe``, with :data:`TMP_NAME` files).
+    Errors are ignored: a sweep never stops a write."""
     parent = Path(parent)
     swept = []
     for path, match in stale_dirs(parent, STAGING_NAME):
         try:
+            previous, target = path / "previous", parent / match["name"]
+            if (match["kind"] == "old" and previous.is_dir() and not previous.is_symlink()
+                    and not os.path.lexists(target)):
+                os.replace(previous, target)        # removes nothing: whatever it holds comes back
             if foreign_entry(path, match["kind"] or "staging", tmp_files=True) is not None:
                 continue
-            previous, target = path / "previous", parent / match["name"]
-            if match["kind"] == "old" and previous.is_dir() and not os.path.lexists(target):
-                os.replace(previous, target)
             shutil.rmtree(path)
             swept.append(path)
         except OSError:

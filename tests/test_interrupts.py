@@ -176,6 +176,63 @@ def test_staged_directory_failure_and_foreign_files(tmp_path):
             os.chdir(tmp_path)
 
 
+def test_check_output_dir_looks_below_the_top(tmp_path):
+    """The first entry isasim does not write, depth first in sorted order, relative to the directory:
+    a foreign file or folder, a file where isasim writes a folder (and the reverse), a link."""
+    out = tmp_path / "d"
+    for name in ("summary.json", "runs/isa/result.json", "runs/isa/figures/fig09_speed.png", "figures/a.svg"):
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text("x")
+    check_output_dir(out, force=True)
+    for foreign, named in [("runs/isa/figures/z/notes.txt", "runs/isa/figures/z"), ("figures/b.txt", "figures/b.txt"),
+                           ("runs/isa/map.json/x", "runs/isa/map.json"), ("runs/a.json", "runs/a.json")]:
+        (out / foreign).parent.mkdir(parents=True, exist_ok=True)
+        (out / foreign).write_text("mine")
+        with pytest.raises(InputError, match=f"{out}: holds {named}, which is not part of .*nothing was changed"):
+            check_output_dir(out, force=True)
+        (out / foreign).unlink()
+        if (out / foreign).parent != (out / named).parent:
+            (out / named).rmdir()
+    os.symlink(tmp_path, out / "figures" / "c.png")                 # a link: not isasim's
+    with pytest.raises(InputError, match="holds figures/c.png, which"):
+        check_output_dir(out, force=True)
+    os.unlink(out / "figures" / "c.png")
+    check_output_dir(out, force=True)
+
+
+def test_a_foreign_file_that_comes_in_while_the_block_runs_is_kept(tmp_path):
+    """The check before the work is made again where the previous output is replaced: a file written
+    into it meanwhile (reproduce takes minutes) refuses the swap; the previous output stays as it was."""
+    out = tmp_path / "d"
+    with staged_directory(out) as tmp:
+        (tmp / "figures").mkdir()
+        (tmp / "figures" / "a.png").write_text("old")
+    with pytest.raises(InputError, match="holds figures/notes.txt, which is not part of"):
+        with staged_directory(out, force=True) as tmp:
+            (tmp / "summary.json").write_text("new")
+            (out / "figures" / "notes.txt").write_text("mine")
+    assert sorted(os.listdir(tmp_path)) == ["d"]
+    assert (out / "figures" / "notes.txt").read_text() == "mine" and (out / "figures" / "a.png").read_text() == "old"
+
+
+def test_a_figures_folder_holds_only_figure_files(tmp_path):
+    """isasim plot and a sweep's figures replace figures/ only if it holds figure files, nothing below:
+    a folder named like a figure was removed with what it held."""
+    figures = tmp_path / "figures"
+    (figures / "x.png").mkdir(parents=True)
+    (figures / "x.png" / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match=f"{figures}: holds x.png, which is not part of"):
+        with staged_directory(figures, True, holds="figures") as tmp:
+            (tmp / "y.png").write_text("new")
+    assert (figures / "x.png" / "notes.txt").read_text() == "mine"
+    (figures / "x.png" / "notes.txt").unlink()
+    (figures / "x.png").rmdir()
+    (figures / "x.png").write_text("old")
+    with staged_directory(figures, True, holds="figures") as tmp:
+        (tmp / "y.png").write_text("new")
+    assert os.listdir(figures) == ["y.png"]
+
+
 def test_output_entries_cover_what_isasim_writes():
     from isasim.reproduce import FIGURES_DIR, REPORT_NAME, RUNS_DIR, SUMMARY_NAME
     from isasim.simulation.storage import FILES
@@ -224,6 +281,7 @@ def test_the_sweep_removes_only_stale_siblings_isasim_made(tmp_path):
     sibling(f".job.isasim-{dead}-probe-ijkl9012")
     sibling(f".job.isasim-{live}-mnop3456", "summary.json")                  # a live job: kept
     sibling(f".job.isasim-{dead}-qrst7890", "summary.json", "notes.txt")     # holds a user's file: kept
+    sibling(f".job.isasim-{dead}-cdef1234", "runs/isa/notes.txt")            # and below its top: kept
     sibling(f".job.isasim-{dead}-probe-uvwx1234", "x.txt")                     # a probe is empty: kept
     sibling(".job.isasim-mine")                                                # not isasim's name: kept
     (tmp_path / f".other.isasim-{dead}-abcd5678").write_text("a file, not a directory: kept")
@@ -232,7 +290,8 @@ def test_the_sweep_removes_only_stale_siblings_isasim_made(tmp_path):
     isasim.simulate("hmmwv", "nycc").save(tmp_path / "run")
     kept = sorted(os.listdir(tmp_path))
     assert kept == sorted(["run", f".job.isasim-{live}-mnop3456", f".job.isasim-{dead}-qrst7890",
-                           f".job.isasim-{dead}-probe-uvwx1234", ".job.isasim-mine", f".other.isasim-{dead}-abcd5678"])
+                           f".job.isasim-{dead}-probe-uvwx1234", ".job.isasim-mine", f".other.isasim-{dead}-abcd5678",
+                           f".job.isasim-{dead}-cdef1234"])
     assert (tmp_path / f".job.isasim-{dead}-qrst7890" / "notes.txt").read_text() == "x"
 
 
@@ -254,6 +313,19 @@ def test_a_swap_cut_short_gets_its_previous_output_back(tmp_path):
     check_output_dir(tmp_path / "other")
     assert sorted(os.listdir(tmp_path)) == ["job"]
     assert json.loads((tmp_path / "job" / "summary.json").read_text()) == {"previous": True}
+    # a set-aside output holding a file isasim did not write below its top: not removed
+    stale = tmp_path / f".job.isasim-{dead}-old-ijkl9012" / "previous" / "figures"
+    stale.mkdir(parents=True)
+    (stale / "notes.txt").write_text("mine")
+    check_output_dir(tmp_path / "other")
+    assert (stale / "notes.txt").read_text() == "mine"
+    # ... but put back when its namesake is absent, whatever it holds (putting back removes nothing)
+    cut = tmp_path / f".job2.isasim-{dead}-old-mnop3456" / "previous" / "figures"
+    cut.mkdir(parents=True)
+    (cut / "notes.txt").write_text("mine")
+    check_output_dir(tmp_path / "other")
+    assert (tmp_path / "job2" / "figures" / "notes.txt").read_text() == "mine"
+    assert not cut.parents[1].exists()
 
 
 CTRL_C_IN_A_CACHE_WRITE = """

@@ -19,7 +19,7 @@ temporary sibling (``.NAME.isasim-PID-XXXXXXXX``) that is renamed into place onc
 so the directory is either absent, the previous complete output or the new one, also
 after a Ctrl-C (:mod:`isasim.interrupts`); ``force`` replaces the previous one at the end,
 as a whole (no old figure stays beside the new ones), and only if it holds nothing but
-what isasim writes (:data:`OUTPUT_ENTRIES`).
+what isasim writes, in its folders too (:data:`OUTPUT_ENTRIES`, :func:`foreign_entry`).
 
 A process killed outright (SIGKILL, a power cut) cannot clean up: its siblings stay.
 The next :func:`check_output_dir` in the same folder sweeps them (:func:`sweep_stale`): a
@@ -51,9 +51,16 @@ from . import interrupts
 from .errors import InputError
 
 #: What isasim writes at the top of an output directory (a saved run, a reproduce job): with
-#: ``force``, :func:`staged_directory` replaces a directory that holds nothing else.
+#: ``force``, :func:`staged_directory` replaces a directory that holds nothing else, below its top
+#: included (:func:`foreign_entry`).
 OUTPUT_ENTRIES = frozenset({"summary.json", "timeseries.parquet", "result.json", "figures", "runs", "report.html",
                             "map.json", "optimal.json"})
+#: The folders among :data:`OUTPUT_ENTRIES` and what each holds (a kind of :func:`foreign_entry`).
+OUTPUT_FOLDERS = {"figures": "figures", "runs": "runs"}
+#: The files of a ``figures`` folder.
+FIGURE_SUFFIXES = (".png", ".svg")
+#: The hidden file :func:`write_files` writes before renaming it into place (``.NAME.PID.tmp``).
+TMP_NAME = re.compile(r"\..+\.[0-9]+\.tmp")
 
 
 #: A staging sibling's name: ``.NAME.isasim-PID-XXXXXXXX`` (tempfile's 8-character suffix), with
@@ -187,12 +194,13 @@ def _existing_parent(folder: Path) -> Path:
     return parent
 
 
-def check_output_dir(out_dir, names=(), force=False, allowed=None) -> None:
+def check_output_dir(out_dir, names=(), force=False, holds="output") -> None:
     """Raise :class:`InputError` unless :func:`staged_directory` can write ``out_dir`` as a whole.
 
     First sweeps the stale staging siblings of ``out_dir``'s folder (:func:`sweep_stale`).
-    ``out_dir`` must be new, an empty directory, or (with ``force``) one that holds only
-    :data:`OUTPUT_ENTRIES` (or the entries for which ``allowed(name)`` is true); ``names``
+    ``out_dir`` must be new, an empty directory, or (with ``force``) one that holds nothing, at
+    any depth, but what isasim writes into a folder of the kind ``holds`` (:func:`foreign_entry`:
+    ``"output"``, or ``"figures"`` for ``isasim plot``'s figures folder); ``names``
     (what the command writes, in order) choose the file the "already exists" message names.  The folder the staging directory goes into is tested
     by creating and removing a directory in it (``os.access`` says yes to root on /proc).
     """
@@ -209,12 +217,7 @@ def check_output_dir(out_dir, names=(), force=False, allowed=None) -> None:
         cwd = Path.cwd().resolve()
         if out.resolve() == cwd or out.resolve() in cwd.parents:
             raise InputError(f"{out}: is the current directory or holds it; give a directory for the outputs")
-        allowed = allowed or OUTPUT_ENTRIES.__contains__
-        foreign = [e for e in entries if not allowed(e)]
-        if foreign:
-            raise InputError(f"{out}: holds {foreign[0]}, which is not part of a run's, a map's or reproduce's "
-                             "output; give a new or empty directory (--force replaces only such an output "
-                             "directory, as a whole)")
+        _refuse_foreign(out, holds)
         if entries and not force:
             first = next((n for n in names if os.path.lexists(out / n)), entries[0])
             raise InputError(f"{out / first}: already exists (use --force, or force=True in Python, to replace "
@@ -226,24 +229,85 @@ def check_output_dir(out_dir, names=(), force=False, allowed=None) -> None:
         raise InputError(f"{out}: cannot write into {parent} ({exc.strerror or exc})") from None
 
 
+def foreign_entry(directory, holds="output", tmp_files=False) -> str | None:
+    """The first entry below ``directory`` (depth first, in sorted order; its path relative to
+    ``directory``, '/'-separated) that isasim does not write into a folder of the kind ``holds``, or None.
+
+    ``"output"``: an output directory (a saved run, a map, an optimum, a reproduce job):
+    :data:`OUTPUT_ENTRIES`, of which ``figures/`` (``"figures"``) holds only figure files
+    (:data:`FIGURE_SUFFIXES`) and ``runs/`` (``"runs"``) only folders, each a saved run, itself an
+    ``"output"`` (isasim may have written any output there, e.g. ``isasim plot DIR/runs/isa``'s figures).
+    ``"staging"``: a staging sibling (an output or a figures folder); ``"old"``: a ``-old-`` one
+    (``previous``, a staging's content); ``"probe"``: nothing.  A link, a file where isasim writes a
+    folder and a folder where it writes a file are foreign; ``tmp_files``: :data:`TMP_NAME` files are
+    not (what a killed :func:`write_files` left).  An unreadable folder raises :class:`OSError`.
+    """
+    with os.scandir(directory) as it:
+        entries = sorted(it, key=lambda entry: entry.name)
+    for entry in entries:
+        if tmp_files and TMP_NAME.fullmatch(entry.name) and entry.is_file(follow_symlinks=False):
+            continue
+        kind = _kind_of(holds, entry.name)
+        if kind == "file":
+            if not entry.is_file(follow_symlinks=False):
+                return entry.name
+        elif kind is None or not entry.is_dir(follow_symlinks=False):
+            return entry.name
+        else:
+            below = foreign_entry(entry.path, kind, tmp_files)
+            if below is not None:
+                return f"{entry.name}/{below}"
+    return None
+
+
+def _kind_of(holds: str, name: str) -> str | None:
+    """What isasim writes as ``name`` into a folder of the kind ``holds`` (:func:`foreign_entry`):
+    ``"file"``, the kind of a folder, or None (nothing of isasim's has that name there)."""
+    if holds == "output":
+        return OUTPUT_FOLDERS.get(name, "file" if name in OUTPUT_ENTRIES else None)
+    if holds == "figures":
+        return "file" if name.endswith(FIGURE_SUFFIXES) else None
+    if holds == "runs":
+        return "output"
+    if holds == "staging":
+        return _kind_of("output", name) or _kind_of("figures", name)
+    if holds == "old":
+        return "staging" if name == "previous" else None
+    return None
+
+
+def _refuse_foreign(out: Path, holds: str) -> None:
+    """:class:`InputError` naming the first entry of ``out`` that isasim did not write (:func:`foreign_entry`)."""
+    try:
+        foreign = foreign_entry(out, holds)
+    except OSError as exc:
+        raise InputError(f"{exc.filename or out}: cannot read ({exc.strerror or exc})") from None
+    if foreign is not None:
+        raise InputError(f"{out}: holds {foreign}, which is not part of a run's, a map's or reproduce's "
+                         "output, so nothing was changed; give a new or empty directory (--force replaces "
+                         "only such an output directory, as a whole)")
+
+
 def sweep_stale(parent) -> list[Path]:
     """Remove the stale staging siblings isasim left in ``parent`` (see the module); return them.
 
     Stale: the name matches :data:`STAGING_NAME`, it is a directory (not a link), its PID is not
-    this process, and that process is gone or the sibling is older than :data:`STALE_AGE_S`.  It is
-    removed only if it holds nothing but what isasim writes (:func:`_only_isasim_entries`); a stale
-    ``-old-`` sibling whose ``previous`` output has no namesake in ``parent`` is first put back
-    as ``NAME`` (a swap cut short between its two renames).  Errors are ignored: a sweep never
-    stops a write."""
+    this process, and that process is gone or the sibling is older than :data:`STALE_AGE_S`.  A
+    stale ``-old-`` sibling whose ``previous`` output has no namesake in ``parent`` is first put
+    back as ``NAME``, whatever it holds (a swap cut short between its two renames).  Then the
+    sibling is removed only if it holds nothing, at any depth, but what isasim writes there
+    (:func:`foreign_entry`, the kind ``staging``, ``old`` or ``probe``, with :data:`TMP_NAME` files).
+    Errors are ignored: a sweep never stops a write."""
     parent = Path(parent)
     swept = []
     for path, match in stale_dirs(parent, STAGING_NAME):
         try:
-            if not _only_isasim_entries(path, match["kind"]):
-                continue
             previous, target = path / "previous", parent / match["name"]
-            if match["kind"] == "old" and previous.is_dir() and not os.path.lexists(target):
-                os.replace(previous, target)
+            if (match["kind"] == "old" and previous.is_dir() and not previous.is_symlink()
+                    and not os.path.lexists(target)):
+                os.replace(previous, target)        # removes nothing: whatever it holds comes back
+            if foreign_entry(path, match["kind"] or "staging", tmp_files=True) is not None:
+                continue
             shutil.rmtree(path)
             swept.append(path)
         except OSError:
@@ -285,32 +349,19 @@ def _stale(path: Path, pid: int) -> bool:
     return time.time() - path.stat().st_mtime > STALE_AGE_S
 
 
-def _only_isasim_entries(path: Path, kind) -> bool:
-    """Whether a staging sibling holds only what isasim puts there: the output entries
-    (:data:`OUTPUT_ENTRIES`), figure files (``isasim plot`` stages the figures folder), the
-    hidden ``.NAME.PID.tmp`` files of :func:`write_files`, or (``-old-``) one ``previous`` output;
-    a ``probe-`` sibling is empty."""
-    entries = os.listdir(path)
-    if kind == "probe":
-        return not entries
-    if kind == "old":
-        return all(e == "previous" for e in entries)
-    return all(e in OUTPUT_ENTRIES or e.endswith((".png", ".svg")) or re.fullmatch(r"\..+\.[0-9]+\.tmp", e)
-               for e in entries)
-
-
 @contextlib.contextmanager
-def staged_directory(out_dir, force=False, names=(), allowed=None, lift=()):
+def staged_directory(out_dir, force=False, names=(), holds="output", lift=()):
     """Yield an empty temporary sibling of ``out_dir``; rename it to ``out_dir`` when the block ends.
 
     An exception (or a Ctrl-C on the command line) inside the block removes it and leaves
     ``out_dir`` as it was.  ``force``: a previous ``out_dir`` (see :func:`check_output_dir`,
-    which is called again here) is replaced at the end.  ``lift``: names of files written
+    which is called again here) is replaced at the end, checked once more for what isasim did
+    not write (``holds``) right before it is moved aside.  ``lift``: names of files written
     into the staging directory that go to ``out_dir``'s parent instead, replacing their
     namesakes in the same step (``isasim plot``: ``report.html`` beside ``figures/``).
     """
     out = Path(out_dir)
-    check_output_dir(out, names, force, allowed)
+    check_output_dir(out, names, force, holds)
     _mkdir(out.absolute().parent)
     holder = []
 
@@ -326,17 +377,19 @@ def staged_directory(out_dir, force=False, names=(), allowed=None, lift=()):
         holder.append(tmp)
         try:
             yield tmp
-            _swap(tmp, out, force, lift)
+            _swap(tmp, out, force, holds, lift)
         finally:
             remove()
 
 
-def _swap(tmp: Path, out: Path, force: bool, lift=()) -> None:
-    """Rename ``tmp`` to ``out``; an existing ``out`` is first moved aside (``force``), then removed."""
+def _swap(tmp: Path, out: Path, force: bool, holds="output", lift=()) -> None:
+    """Rename ``tmp`` to ``out``; an existing ``out`` is first moved aside (``force``), then removed,
+    unless a file isasim did not write came into it while the block ran (:func:`foreign_entry`)."""
     old = None
     with interrupts.critical():
         try:
             if out.exists() and force and any(out.iterdir()):
+                _refuse_foreign(out, holds)
                 old = Path(tempfile.mkdtemp(prefix=f".{out.name}.isasim-{os.getpid()}-old-", dir=tmp.parent))
                 os.replace(out, old / "previous")
             os.replace(tmp, out)                   # replaces an empty directory; refuses a full one
@@ -371,5 +424,5 @@ def _write(path: Path, content) -> None:
         path.write_text(json_text(content), encoding="utf-8", newline="")
 
 
-__all__ = ["check_outputs", "check_output_dir", "staged_directory", "sweep_stale", "OUTPUT_ENTRIES", "STALE_AGE_S",
-           "write_files", "json_text", "jsonable", "read_json"]
+__all__ = ["check_outputs", "check_output_dir", "staged_directory", "sweep_stale", "foreign_entry", "OUTPUT_ENTRIES",
+           "STALE_AGE_S", "write_files", "json_text", "jsonable", "read_json"]

@@ -131,6 +131,88 @@ def test_bad_strategy_option_and_spec_keys(tmp_path, short_cycle, monkeypatch):
         isasim.sweep({"sweep": {"vehicles": ["hmmwv"], "cycles": ["nope.csv"]}}, engine="serial")
 
 
+# (the strategy line of [sweep], the [grid] or [sample] section, what the error says)
+BAD_STRATEGY_OPTIONS = [
+    ('strategy = { name = "paper", shutoff = "no" }', "",
+     r'spec.toml: \[sweep\] strategy.shutoff = "no": expected true or false$'),
+    ('strategy = "paper"', '[grid]\n"strategy.regen" = [true, "off"]\n',
+     r'spec.toml: \[grid\] strategy.regen = "off": expected true or false$'),
+    ('strategy = "paper"', '[grid]\n"strategy.regen" = [true, 0.5]\n',           # bool and float in one column
+     r'spec.toml: \[grid\] strategy.regen = 0.5: expected true or false$'),
+    ('strategy = "paper"', '[grid]\n"strategy.decision_rate_hz" = [10, true]\n',  # TOML's true is not 1
+     r'spec.toml: \[grid\] strategy.decision_rate_hz = true: expected a number$'),
+    ('strategy = { name = "ecms", s = "high" }', "", r'spec.toml: \[sweep\] strategy.s = "high": expected a number$'),
+    ('strategy = "ecms"', '[grid]\n"strategy.s" = ["a", 2]\n',                    # str and number in one column
+     r'spec.toml: \[grid\] strategy.s = "a": expected a number$'),
+    ('strategy = { name = "ecms", n_levels = 41.0 }', "",
+     r'spec.toml: \[sweep\] strategy.n_levels = 41.0: expected a whole number$'),
+    ('strategy = { name = "aecms", kp = true }', "", r'spec.toml: \[sweep\] strategy.kp = true: expected a number$'),
+    ('strategy = "aecms"', '[grid]\n"strategy.soc_target" = [0.5, nan]\n',
+     r'spec.toml: \[grid\] strategy.soc_target = nan: expected a number$'),
+    ('strategy = "rule"', '[grid]\n"strategy.charge_power_W" = [3000, "3 kW"]\n',
+     r'spec.toml: \[grid\] strategy.charge_power_W = "3 kW": expected a number$'),
+    ('strategy = "paper"', '[sample]\nn = 2\n"strategy.shutoff" = [0, 1]\n',
+     r'spec.toml: \[sample\] "strategy.shutoff": a sampled parameter takes numbers; strategy.shutoff is true or false'),
+    ('strategy = { name = "paper", shutof = false }', "",
+     r"spec.toml: \[sweep\] strategy.shutof: not an option of strategy 'paper' .*did you mean 'shutoff'"),
+    # ranges: the class's own checks, of the [sweep] options when the spec is read
+    ('strategy = { name = "ecms", s = 200 }', "", r"spec.toml: \[sweep\] strategy: EcmsStrategy: s = 200: expected 0 to 100$"),
+    ('strategy = { name = "rule", soc_hysteresis = -0.1 }', "",
+     r"spec.toml: \[sweep\] strategy: RuleStrategy: soc_hysteresis = -0.1: expected 0 to 0.5$"),
+]
+
+
+@pytest.mark.parametrize("strategy, body, says", BAD_STRATEGY_OPTIONS)
+def test_a_strategy_option_of_the_wrong_type_is_refused_before_any_run(tmp_path, short_cycle, monkeypatch,
+                                                                       strategy, body, says):
+    """Every strategy option of a spec, in [sweep] and in [grid], for each strategy, is checked against
+    the type of its field in the strategy class before any run (it was a ValueError traceback from
+    float('no'), a "'<=' not supported between 'float' and 'str'" naming no key, or a sweep that ran
+    and then could not be read: a bool column in one batch file, a float one in another)."""
+    _never_run(monkeypatch)
+    monkeypatch.setattr(engines, "warm_up", lambda cases: None)       # (no kernel to load for a refusal)
+    spec = write_spec(tmp_path, short_cycle, body=body or '[grid]\n"isa.power_max_kW" = [5]\n')
+    spec.write_text(spec.read_text().replace('strategy = "paper"', strategy))
+    with pytest.raises(InputError, match=says):
+        isasim.sweep(spec, tmp_path / "out", engine="serial", progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_whole_numbers_and_decimals_mix_in_a_grid(tmp_path, short_cycle):
+    """A number option (or vehicle key) takes whole numbers and decimals in one grid: one column of
+    floats (two batch files, int64 and double, read back as one)."""
+    from isasim.sweeps import store
+    from isasim.sweeps.spec import expand
+    spec = write_spec(tmp_path, short_cycle, body='[grid]\n"strategy.decision_rate_hz" = [2, 10.5]\n'
+                                                  '"isa.power_max_kW" = [5, 7.5]\n')
+    cases, _ = expand(load_spec(spec))
+    design = [c for c in cases if c.role == "design"]
+    assert [c.strategy.decision_rate_hz for c in design] == [2, 2, 10.5, 10.5]
+    record = {"format": store.FORMAT, "identity": "x", "batches": ["a", "b"], "parameters": ["strategy.decision_rate_hz"]}
+    store.prepare(tmp_path / "out", record, None)
+    for name, value in (("a", 2), ("b", 10.5)):
+        store.write_batch(tmp_path / "out", name, [{"case_id": name, "role": "design", "status": "ok",
+                                                    "strategy.decision_rate_hz": value}], {})
+    assert load_sweep(tmp_path / "out")["strategy.decision_rate_hz"].tolist() == [2.0, 10.5]
+
+
+def test_the_strategy_classes_check_their_option_types():
+    """The types the sweep checks are the classes' own (their fields' annotations), also in code: a
+    string for a switch was a ValueError from float('no') when the run began."""
+    from isasim.strategies import AdaptiveEcmsStrategy, EcmsStrategy, PaperStrategy, RuleStrategy
+    from isasim.strategies.base import option_kinds
+    assert option_kinds(PaperStrategy)["shutoff"] == "bool" and option_kinds(PaperStrategy)["soc_min"] == "float"
+    assert option_kinds(EcmsStrategy)["n_levels"] == "int" and option_kinds(AdaptiveEcmsStrategy)["kp"] == "float"
+    with pytest.raises(InputError, match=r"PaperStrategy: shutoff = 'no': expected true or false"):
+        PaperStrategy(shutoff="no")
+    with pytest.raises(InputError, match=r"AdaptiveEcmsStrategy: ki = inf: expected a number"):
+        AdaptiveEcmsStrategy(ki=math.inf)
+    with pytest.raises(InputError, match=r"RuleStrategy: soc_hysteresis = -0.1: expected 0 to 0.5"):
+        RuleStrategy(soc_hysteresis=-0.1)                               # (the paper's rule refused it already)
+    assert not PaperStrategy(soc_min=None, decision_rate_hz=np.float64(5), regen=np.bool_(False)).regen
+    assert EcmsStrategy(s=3).s == 3                                      # a whole number is a number
+
+
 def test_grid_is_full_factorial_in_file_order(spec20):
     points = design_points(load_spec(spec20))
     assert len(points) == 20

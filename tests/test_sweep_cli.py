@@ -60,6 +60,19 @@ def test_bad_spec_exits_2_naming_the_key(tmp_path, capsys):
     assert main(["sweep", "--out", str(tmp_path / "o")]) == 2
 
 
+@pytest.mark.parametrize("strategy, says", [
+    ('{ name = "paper", shutoff = "no" }', 'bad.toml: [sweep] strategy.shutoff = "no": expected true or false'),
+    ('{ name = "ecms", s = "high" }', 'bad.toml: [sweep] strategy.s = "high": expected a number')])
+def test_a_bad_strategy_option_exits_2_naming_the_key_and_what_was_expected(tmp_path, capsys, strategy, says):
+    """(a ValueError traceback, exit 1; and "'<=' not supported between instances of 'float' and 'str'")"""
+    spec = tmp_path / "bad.toml"
+    spec.write_text(f'[sweep]\nvehicles = ["hmmwv-isa"]\ncycles = ["nycc"]\nstrategy = {strategy}\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--serial", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"isasim: error: {spec}: " in err and says in err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()
+
+
 def test_heat_map_sensitivities_and_pareto_are_the_table(sweep_dir):
     from isasim.plots.sweep import heat_map
     df = load_sweep(sweep_dir)

@@ -26,7 +26,10 @@ the time series (:data:`MODES`; any int).  In traction the engine then makes
 Units SI, torques at the crankshaft, positive driving.  The SOC window in ``x``'s power
 limits is the battery's (vehicle file); a strategy may keep a narrower one of its own.
 """
+import dataclasses
 import inspect
+import math
+import typing
 from typing import Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -99,6 +102,55 @@ class Strategy(Protocol):
 
     def describe(self) -> dict:
         """Plain values that describe the strategy for the summary."""
+
+
+#: What a value of each option kind must be (an option's kind is its dataclass field's annotation).
+OPTION_EXPECTED = {"bool": "true or false", "int": "a whole number", "float": "a number"}
+_KINDS = {bool: "bool", int: "int", float: "float"}
+
+
+def option_kinds(cls) -> dict[str, str]:
+    """The options of a strategy class (its dataclass fields, in order) and their kinds, read from the
+    fields' annotations: ``"bool"``, ``"int"`` or ``"float"`` (``float | None`` is ``"float"``: None,
+    where it is the field's default, stands for the vehicle's value).  A field of another type has no
+    kind (None: not checked here); a class that is not a dataclass has no options."""
+    if not dataclasses.is_dataclass(cls):
+        return {}
+    hints = typing.get_type_hints(cls)
+    out = {}
+    for f in dataclasses.fields(cls):
+        types = [t for t in typing.get_args(hints[f.name]) or [hints[f.name]] if t is not type(None)]
+        out[f.name] = _KINDS.get(types[0]) if len(types) == 1 else None
+    return out
+
+
+def option_problem(kind, value) -> str | None:
+    """``"expected ..."`` if ``value`` is not a value of an option of ``kind`` (:func:`option_kinds`), else
+    None.  A boolean is never a number (TOML's ``true`` is not 1), a number is finite, and a whole
+    number is an integer (``41.0`` is not)."""
+    boolean = isinstance(value, (bool, np.bool_))
+    if kind == "bool":
+        ok = boolean
+    elif kind == "int":
+        ok = isinstance(value, (int, np.integer)) and not boolean
+    elif kind == "float":
+        ok = isinstance(value, (int, float, np.integer, np.floating)) and not boolean and math.isfinite(value)
+    else:
+        ok = True
+    return None if ok else f"expected {OPTION_EXPECTED[kind]}"
+
+
+def check_option_types(strategy) -> None:
+    """InputError naming the first option of ``strategy`` (a dataclass) whose value is not of its kind
+    (:func:`option_problem`); None is accepted where it is the field's default."""
+    defaults = {f.name: f.default for f in dataclasses.fields(strategy)}
+    for name, kind in option_kinds(type(strategy)).items():
+        value = getattr(strategy, name)
+        if value is None and defaults[name] is None:
+            continue
+        problem = option_problem(kind, value)
+        if problem:
+            raise InputError(f"{type(strategy).__name__}: {name} = {value!r}: {problem}")
 
 
 class NoParams(NamedTuple):

@@ -73,6 +73,7 @@ from .._jit import jit
 from ..errors import InputError
 from ..components.engine import bsfc_jit
 from ..components.isa import generator_torque_limit
+from .base import check_option_types
 
 
 class PaperParams(NamedTuple):
@@ -263,8 +264,11 @@ def strategy_window(label, vehicle, soc_min, soc_max, shutoff_soc_margin, soc_hy
 
 
 def check_shared_settings(strategy) -> None:
-    """InputError unless the decision rate, the regeneration speed gate and the sustain factor of
-    ``strategy`` (the paper's or one that keeps its functions, :mod:`.shared`) are in range."""
+    """InputError unless every option of ``strategy`` (the paper's or one that keeps its functions,
+    :mod:`.shared`) is of its annotated type (:func:`~isasim.strategies.base.check_option_types`) and
+    the decision rate, the regeneration speed gate, the sustain factor and the SOC hysteresis are in
+    range (the hysteresis is also checked against the window's width, :func:`strategy_window`)."""
+    check_option_types(strategy)
     label = type(strategy).__name__
     if not 0.1 <= strategy.decision_rate_hz <= 1000.0:
         raise InputError(f"{label}: decision_rate_hz = {strategy.decision_rate_hz}: expected 0.1 to 1000 Hz")
@@ -272,6 +276,8 @@ def check_shared_settings(strategy) -> None:
         raise InputError(f"{label}: regen_min_speed_m_s = {strategy.regen_min_speed_m_s}: expected 0 to 10 m/s")
     if not 1.0 <= strategy.sustain_factor <= 5.0:
         raise InputError(f"{label}: sustain_factor = {strategy.sustain_factor}: expected 1 to 5")
+    if not 0.0 <= strategy.soc_hysteresis <= 0.5:
+        raise InputError(f"{label}: soc_hysteresis = {strategy.soc_hysteresis}: expected 0 to 0.5")
 
 
 @dataclass(frozen=True)
@@ -294,17 +300,15 @@ class PaperStrategy:
     decide = staticmethod(decide_paper)
 
     def __post_init__(self):
+        check_shared_settings(self)
         lo = 0.0 if self.soc_min is None else self.soc_min
         hi = 1.0 if self.soc_max is None else self.soc_max
         if not 0.0 <= lo < hi <= 1.0:
             raise InputError(f"PaperStrategy: soc_min = {self.soc_min}, soc_max = {self.soc_max}: "
                              "need 0 <= soc_min < soc_max <= 1")
-        check_shared_settings(self)
         if not 0.0 <= self.alternator_load_factor <= 5.0:
             raise InputError(f"PaperStrategy: alternator_load_factor = {self.alternator_load_factor}: "
                              "expected 0 to 5")
-        if not 0.0 <= self.soc_hysteresis <= 0.5:
-            raise InputError(f"PaperStrategy: soc_hysteresis = {self.soc_hysteresis}: expected 0 to 0.5")
 
     def window(self, vehicle) -> tuple[float, float]:
         """The SOC window ``(soc_min, soc_max)`` on ``vehicle``: the strategy's, else the battery's.

@@ -24,7 +24,6 @@ the variant and its parameters, and the key.
 """
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import hashlib
 import itertools
@@ -38,9 +37,10 @@ import numpy as np
 
 from ..cycles import load_cycle
 from ..errors import InputError, InputWarning
-from ..schema import load_toml
+from ..schema import _show, load_toml
 from ..simulation.quasi_static import DT_MAX_S as QS_DT_MAX_S, DT_MIN_S as QS_DT_MIN_S
 from ..simulation.simulate import DT_MAX_S, DT_MIN_S, MODELS, STRATEGY_NAMES
+from ..strategies.base import option_kinds, option_problem
 from ..vehicle import HYBRID_SCHEMA, SCHEMA, conventional_counterpart, load_vehicle, source_files
 
 SWEEP_KEYS = ("vehicles", "cycles", "strategy", "charge_balance", "model", "baseline", "baseline_parameters",
@@ -143,8 +143,11 @@ def _check_path(source, where, path):
         raise _bad(source, f"{where} \"{path}\"", "not a vehicle key" + _suggest(path, known))
 
 
-def _field_kind(path) -> str | None:
+def _field_kind(path, strategy) -> str | None:
+    """The kind of a parameter: its vehicle field's, or its option's of strategy ``strategy``."""
     section, _, key = path.rpartition(".")
+    if section == "strategy":
+        return option_kinds(STRATEGY_NAMES[strategy]).get(key)
     for sch in (SCHEMA, HYBRID_SCHEMA):
         if section in sch and key in sch[section]:
             return sch[section][key].kind
@@ -206,6 +209,7 @@ def load_spec(spec) -> SweepSpec:
 
     grid = _grid(source, doc.get("grid", {}))
     sample = _sample(source, doc.get("sample"))
+    _check_strategy_parameters(source, strategy, grid, sample)
     names = list(grid) + list(sample["ranges"] if sample else ())
     dup = [p for p in names if names.count(p) > 1]
     if dup:
@@ -232,7 +236,50 @@ def _strategy_entry(source, value):
     key = name.strip().lower()
     if key not in STRATEGY_NAMES:
         raise _bad(source, "[sweep] strategy", f"{name!r}: expected one of {', '.join(STRATEGY_NAMES)}")
+    for option, v in options.items():
+        _check_option(source, "[sweep]", key, option, v)
+    try:
+        STRATEGY_NAMES[key](**options)           # the class's own range checks (the vehicle's window: per variant)
+    except InputError as exc:
+        raise _bad(source, "[sweep] strategy", str(exc)) from None
     return key, options
+
+
+def _option_kind(source, where, strategy, option):
+    """The kind of option ``option`` of strategy ``strategy`` (:func:`option_kinds`, read from the strategy
+    class's fields); InputError naming ``where`` if it has no such option."""
+    kinds = option_kinds(STRATEGY_NAMES[strategy])
+    if option not in kinds:
+        raise _bad(source, f"{where} strategy.{option}", f"not an option of strategy '{strategy}' "
+                   f"(options: {', '.join(kinds) or 'none'})" + _suggest(option, kinds))
+    return kinds[option]
+
+
+def _check_option(source, where, strategy, option, value):
+    """InputError (``SPEC: [grid] strategy.shutoff = "no": expected true or false``) unless ``value`` is of
+    the option's type.  Its range is the class's own check: of the [sweep] options when the spec is
+    read, of each variant's options (with the grid's and the sample's) when it is built."""
+    problem = option_problem(_option_kind(source, where, strategy, option), value)
+    if problem:
+        raise _bad(source, f"{where} strategy.{option} = {_show(value)}", problem)
+
+
+def _check_strategy_parameters(source, strategy, grid, sample):
+    """Every value of a ``strategy.OPTION`` parameter of the grid is of the option's type, so that a
+    column of the table holds one type (a bool column and a float one, from two batches, cannot be
+    read as one table); a sampled option takes numbers."""
+    for path, values in grid.items():
+        section, _, option = path.partition(".")
+        if section == "strategy":
+            for value in values:
+                _check_option(source, "[grid]", strategy, option, value)
+    for path in sample["ranges"] if sample else ():
+        section, _, option = path.partition(".")
+        if section == "strategy":
+            kind = _option_kind(source, "[sample]", strategy, option)
+            if kind not in ("float", "int"):
+                raise _bad(source, f"[sample] \"{path}\"", f"a sampled parameter takes numbers; {path} is "
+                           f"{'true or false' if kind == 'bool' else 'not a number'}: give its values in [grid]")
 
 
 def _grid(source, table):
@@ -299,7 +346,7 @@ def design_points(spec: SweepSpec) -> list[dict]:
         for path, u in zip(paths, row):
             lo, hi = spec.sample["ranges"][path]
             value = lo + float(u) * (hi - lo)
-            point[path] = int(round(value)) if _field_kind(path) == "int" else value
+            point[path] = int(round(value)) if _field_kind(path, spec.strategy) == "int" else value
         samples.append(point)
     return [{**g, **s} for g in grid for s in samples]
 
@@ -347,12 +394,7 @@ def build_strategy(spec, options, vehicle, where):
     if not vehicle.is_hybrid or spec.model != "forward":
         return None
     cls = STRATEGY_NAMES[spec.strategy]
-    opts = {**spec.strategy_options, **options}
-    names = [f.name for f in dataclasses.fields(cls)] if dataclasses.is_dataclass(cls) else []
-    for key in opts:
-        if key not in names:
-            raise InputError(f"{where}: strategy.{key}: not an option of strategy '{spec.strategy}' "
-                             f"(options: {', '.join(names) or 'none'})" + _suggest(key, names))
+    opts = {**spec.strategy_options, **options}           # names and types checked by load_spec
     try:
         strategy = cls(**opts)
         if hasattr(strategy, "params"):

@@ -196,6 +196,21 @@ def test_whole_numbers_and_decimals_mix_in_a_grid(tmp_path, short_cycle):
     assert load_sweep(tmp_path / "out")["strategy.decision_rate_hz"].tolist() == [2.0, 10.5]
 
 
+def test_a_directory_whose_batches_mixed_types_is_named_with_its_column(tmp_path):
+    """A sweep run before the option types were checked ("strategy.regen" = [true, 0.5]) wrote a bool
+    column in one batch file and a float one in another: load_sweep raised pyarrow's ArrowTypeError
+    every time.  Now an InputError names the directory, the column and the two files."""
+    from isasim.sweeps import store
+    record = {"format": store.FORMAT, "identity": "x", "batches": ["a", "b"], "parameters": ["strategy.regen"]}
+    store.prepare(tmp_path / "old", record, None)
+    for name, value in (("a", True), ("b", 0.5)):
+        store.write_batch(tmp_path / "old", name, [{"case_id": name, "role": "design", "status": "ok",
+                                                    "strategy.regen": value}], {})
+    with pytest.raises(InputError, match=r"old: the batch files cannot be read as one table: column 'strategy.regen' "
+                                         r"is bool in batches/a.parquet and double in batches/b.parquet"):
+        load_sweep(tmp_path / "old")
+
+
 def test_the_strategy_classes_check_their_option_types():
     """The types the sweep checks are the classes' own (their fields' annotations), also in code: a
     string for a switch was a ValueError from float('no') when the run began."""

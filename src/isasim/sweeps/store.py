@@ -136,6 +136,7 @@ def load_sweep(directory) -> pd.DataFrame:
     """The table of the sweep in ``directory``: a row per finished case (variant x schedule, and the
     baseline's), in the spec's order.  ``df.attrs["sweep"]`` holds the record (spec, version) and
     ``batches_done`` / ``batches_total``: a sweep cut short reads back with the batches it finished."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
     d = saved_directory(directory, "a sweep directory ('isasim sweep SPEC --out DIR')")
     if not is_sweep_dir(d):
@@ -151,10 +152,38 @@ def load_sweep(directory) -> pd.DataFrame:
             tables.append(pq.read_table(path))
         except (OSError, ValueError) as exc:
             raise InputError(f"{path}: cannot read ({exc}); remove it to run that batch again") from None
-    df = assemble(tables, record.get("parameters", []))
+    try:
+        df = assemble(tables, record.get("parameters", []))
+    except (pa.ArrowTypeError, pa.ArrowInvalid) as exc:
+        raise InputError(_unmergeable(d, done, tables) or f"{d}: the batch files cannot be read as one table "
+                         f"({exc})") from None
     df.attrs["sweep"] = {**record, "batches_done": len(done), "batches_total": len(record["batches"]),
                          "directory": str(d)}
     return df
+
+
+def _unmergeable(d, names, tables) -> str | None:
+    """The message naming the first column that two batch files hold in types no column can hold both of (a
+    bool and a float: a [grid] key whose values mixed types, which isasim ran before it refused
+    such a spec), or None."""
+    import pyarrow as pa
+    first = {}
+    for name, table in zip(names, tables):
+        for col in table.schema:
+            if pa.types.is_null(col.type):
+                continue
+            if col.name not in first:
+                first[col.name] = (name, col)
+                continue
+            other_name, other = first[col.name]
+            try:
+                pa.unify_schemas([pa.schema([other]), pa.schema([col])], promote_options="permissive")
+            except (pa.ArrowTypeError, pa.ArrowInvalid):
+                return (f"{d}: the batch files cannot be read as one table: column '{col.name}' is {other.type} in "
+                        f"{BATCHES_DIR}/{other_name}.parquet and {col.type} in {BATCHES_DIR}/{name}.parquet (a "
+                        "[grid] key whose values mix types, which isasim now refuses before any run): run the spec "
+                        "again, with values of one type per key, into a new directory")
+    return None
 
 
 def comparable(df: pd.DataFrame) -> pd.DataFrame:

@@ -135,3 +135,67 @@ def test_best_designs_by_fuel_rank_each_schedule_apart_and_say_so():
     assert text.splitlines()[0].startswith("the best 10 of 12 design runs by fuel, each schedule apart")
     df["fuel_saving_pct"] = [float(i) for i in range(12)]             # a saving compares across schedules
     assert format_sweep(df).splitlines()[0].startswith("the best 5 of 12 design runs by fuel saving vs baseline (")
+
+
+def _mixed_methods(methods=None):
+    """The reviewer's sweep in small (hmmwv-isa on udds against hmmwv, charge_balance = true): the 5 kW
+    cells at 25 and 35 modules fell back to the efficiency conversion and show 7.1-7.2 %, against 5.1 %
+    by the two-run line for 5 kW at 15 modules and 5.3-5.7 % for the 10 kW cells."""
+    import pandas as pd
+    methods = methods or ["j1711-line", "j1711-efficiency", "j1711-efficiency"] + ["j1711-line"] * 3
+    df = pd.DataFrame({"role": "design", "status": "ok", "sweep_cycle": "udds", "sweep_vehicle": "hmmwv-isa",
+                       "variant": range(6), "isa.power_max_kW": [5.0] * 3 + [10.0] * 3,
+                       "battery.modules": [15.0, 25.0, 35.0] * 2,
+                       "fuel_kg": [2.4224, 2.3709, 2.3695, 2.4164, 2.4142, 2.4084],
+                       "fuel_saving_pct": [5.10, 7.12, 7.18, 5.34, 5.43, 5.65], "charge_balance_method": methods})
+    df.attrs["sweep"] = {"parameters": ["isa.power_max_kW", "battery.modules"], "batches_total": 1}
+    return df
+
+
+def test_best_designs_rank_the_runs_of_one_charge_balance_method_and_say_so():
+    """The best designs were the fallback's 5 kW cells (7.1-7.2 %, j1711-efficiency) above every cell
+    corrected by the line fit, with nothing on screen saying that the two ways differ by more than
+    the designs do.  Now only the runs of the most common method are ranked, and a note says how many
+    are left out and why."""
+    from isasim.cli import format_sweep
+    from isasim.sweeps.report import best_rows, sweep_section, unranked_note
+    df = _mixed_methods()
+    rows = best_rows(df)
+    assert [(r[1], r[2], r[-1]) for r in rows[1:]] == [("10", "35", "5.650"), ("10", "25", "5.430"),
+                                                       ("10", "15", "5.340"), ("5", "15", "5.100")]
+    assert format_sweep(df).splitlines()[0].startswith(
+        "the best 4 of 4 design runs by fuel saving vs baseline, charge balance j1711-line only (")
+    note = unranked_note(df)
+    assert note.startswith("2 of 6 design runs were charge-balanced by j1711-efficiency, not j1711-line: they are "
+                           "not ranked among the best designs")
+    assert "they are not ranked" in sweep_section(df, {})
+    # the most common method is ranked (here the fallback), the two-run line on a tie
+    most = _mixed_methods(["j1711-efficiency"] * 4 + ["j1711-line"] * 2)
+    assert best_rows(most)[1][-1] == "7.180" and len(best_rows(most)) == 5
+    tie = _mixed_methods(["j1711-efficiency"] * 3 + ["j1711-line"] * 3)
+    assert best_rows(tie)[1][-1] == "5.650" and "3 of 6" in unranked_note(tie)
+    # a run with nothing to correct (a conventional design) is ranked with any method; one method: no note
+    assert len(best_rows(_mixed_methods(["none", "j1711-efficiency"] + ["j1711-line"] * 4))) == 6
+    assert unranked_note(_mixed_methods(["j1711-line"] * 6)) is None
+
+
+def test_the_heat_maps_star_is_the_best_ranked_cell_and_the_others_keep_their_crosses():
+    from isasim.plots.sweep import heat_map
+    fig = heat_map(_mixed_methods(), "isa.power_max_kW", "battery.modules")
+    (ax,) = [a for a in fig.axes if a.get_title() == "udds"]
+    (star,) = [line for line in ax.lines if line.get_label().startswith("best")]
+    # not the fallback's 7.18 % at 5 kW, 35 modules
+    assert (list(star.get_xdata()), list(star.get_ydata()), star.get_label()) == ([10.0], [35.0], "best 5.65 (j1711-line)")
+    assert list(fig.isasim_data["udds:best"]) == [10.0, 35.0]
+    crosses = [line for line in ax.lines if line.get_label().startswith("charge balance not j1711-line")]
+    assert len(crosses) == 1 and list(crosses[0].get_ydata()) == [25.0, 35.0]
+
+
+def test_the_sweep_command_warns_of_the_runs_it_does_not_rank(tmp_path, capsys, monkeypatch):
+    from isasim.sweeps import job
+    monkeypatch.setattr(job, "sweep", lambda *args, **kwargs: _mixed_methods())
+    assert main(["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "o"), "--serial", "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    assert "charge balance j1711-line only" in out.splitlines()[0]
+    assert ("isasim: warning: 2 of 6 design runs were charge-balanced by j1711-efficiency, not j1711-line: they are "
+            "not ranked among the best designs") in err

@@ -255,6 +255,7 @@ def cmd_reproduce(args) -> int:
 
 def cmd_sweep(args) -> int:
     from .sweeps import examples, job
+    from .sweeps.report import unranked_note
     if (args.spec is None) == (args.example is None):
         raise InputError("give a sweep spec (SPEC.toml) or --example NAME, not both"
                          if args.spec else "give a sweep spec (SPEC.toml) or --example NAME")
@@ -265,6 +266,9 @@ def cmd_sweep(args) -> int:
     df = job.sweep(spec, out, engine="serial" if args.serial else "local", workers=args.workers, dask=args.dask,
                    timeseries=args.timeseries, progress=not args.no_progress, log=_note)
     print(format_sweep(df))
+    note = unranked_note(df)
+    if note:
+        print(f"isasim: warning: {note}", file=sys.stderr)
     failed = int((df["status"] != "ok").sum()) if len(df) else 0
     if failed:
         print(f"isasim: warning: {failed} of {len(df)} runs failed (column 'error' of the table)", file=sys.stderr)
@@ -277,14 +281,16 @@ def cmd_sweep(args) -> int:
 def format_sweep(df) -> str:
     """The sweep's best designs (by fuel saving, else by fuel, then each schedule apart) as a small
     table under a line that says what it ranks and how many runs it leaves out."""
-    from .plots.sweep import designs, metric
+    from .plots.sweep import metric, ranked
     from .sweeps.report import best_rows, ranked_per_schedule
     rows = best_rows(df, 5)
     if not rows:
         return "no finished design run"
     label = metric(df)[1].replace(" [%]", "").replace(" [kg]", "")
     per = ", each schedule apart" if ranked_per_schedule(df) else ""
-    title = (f"the best {len(rows) - 1} of {len(designs(df))} design runs by {label}{per} "
+    pool, method, _ = ranked(df)
+    which = f", charge balance {method} only" if method else ""
+    title = (f"the best {len(rows) - 1} of {len(pool)} design runs by {label}{per}{which} "
              "(the whole table: isasim.load_sweep(DIR))")
     return title + "\n" + format_table(rows, "l" + "r" * (len(rows[0]) - 1))
 

@@ -16,10 +16,16 @@ ran (``status == "ok"``) are drawn.
   no more cost) joined as the Pareto front.
 
 Tornado and Pareto use each variant's mean over the schedules.
+
+With a charge balance whose runs were corrected in more than one way (the two-run J1711
+line, ``j1711-line``, and its fallback, the efficiency conversion, ``j1711-efficiency``:
+docs/SWEEPS.md section 3), the two ways differ by more than neighbouring designs do, so the
+best designs and the heat map's star come from the runs of one method only, :func:`ranked`.
 """
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from ._common import keep, new_figure
 
@@ -36,6 +42,43 @@ def metric(df) -> tuple[str, str, bool]:
 def designs(df):
     """The design rows that ran."""
     return df[(df["role"] == "design") & (df["status"] == "ok")]
+
+
+#: ``charge_balance_method`` of a run that was not corrected (no balance asked, or a conventional design:
+#: nothing to correct); such runs are ranked with those of any method.
+NOT_CORRECTED = "none"
+#: The method ranked on a tie in number of runs: the two-run line, each design's own secant.
+PREFERRED_METHOD = "j1711-line"
+
+
+def ranked_method(rows) -> str | None:
+    """The ``charge_balance_method`` whose runs are ranked among ``rows`` (design rows): the method of
+    most corrected runs (on a tie :data:`PREFERRED_METHOD`, else the first by name); None when the
+    corrected runs used one method or none."""
+    if "charge_balance_method" not in rows.columns:
+        return None
+    methods = rows["charge_balance_method"].dropna()
+    counts = methods[methods != NOT_CORRECTED].value_counts()
+    if len(counts) < 2:
+        return None
+    return max(sorted(counts.index), key=lambda m: (counts[m], m == PREFERRED_METHOD))
+
+
+def is_ranked(rows, method):
+    """Boolean Series: whether each row is ranked when ``method`` (:func:`ranked_method`) is (all with None)."""
+    if method is None:
+        return pd.Series(True, index=rows.index)
+    col = rows["charge_balance_method"]
+    return (col == method) | (col == NOT_CORRECTED)
+
+
+def ranked(df):
+    """``(rows, method, left_out)``: the design rows that ran and are ranked, the method ranked (None:
+    every row is), and the design rows left out (corrected by another method)."""
+    rows = designs(df)
+    method = ranked_method(rows)
+    keep = is_ranked(rows, method)
+    return rows[keep], method, rows[~keep]
 
 
 def varying(df, parameters) -> list[str]:
@@ -56,25 +99,33 @@ def per_variant(df, columns):
 
 def heat_map(df, x: str, y: str):
     """The metric over parameters ``x`` and ``y``: one panel per schedule (mean over other parameters)."""
-    z, label, _ = metric(df)
+    z, label, higher = metric(df)
     rows = designs(df)
+    method = ranked_method(rows)
     cycles = list(dict.fromkeys(rows["sweep_cycle"]))
     if not cycles:
         raise ValueError("no design ran")
     fig = new_figure(5.2 * len(cycles) + 0.8, 4.4)
     axes = fig.subplots(1, len(cycles), squeeze=False)[0]
     for ax, cyc in zip(axes, cycles):
-        table = rows[rows["sweep_cycle"] == cyc].pivot_table(index=y, columns=x, values=z, aggfunc="mean")
+        panel = rows[rows["sweep_cycle"] == cyc].assign(_ranked=lambda r: is_ranked(r, method).astype(float))
+        table = panel.pivot_table(index=y, columns=x, values=z, aggfunc="mean")
+        # a cell is ranked when all its runs are (the mean over any other parameter)
+        ok = panel.pivot_table(index=y, columns=x, values="_ranked", aggfunc="min").reindex_like(table)
         xs, ys, zz = table.columns.to_numpy(float), table.index.to_numpy(float), table.to_numpy(float)
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), zz, shading="flat", cmap="viridis")
         if zz.shape[0] > 1 and zz.shape[1] > 1 and np.isfinite(zz).all() and np.ptp(zz) > 0:
             cs = ax.contour(xs, ys, zz, colors="white", linewidths=0.8, levels=6)
             ax.clabel(cs, fontsize=7, fmt="%.2f")
-        _mark_other_fit(ax, rows[rows["sweep_cycle"] == cyc], x, y)
-        best = np.unravel_index(np.nanargmax(zz if metric(df)[2] else -zz), zz.shape)
-        ax.plot(xs[best[1]], ys[best[0]], marker="*", color="tab:red", markersize=12, linestyle="none",
-                label=f"best {zz[best]:.2f}")
-        ax.legend(loc="upper right", fontsize=8)
+        _mark_other_fit(ax, panel[panel["_ranked"] == 0.0], x, y, method)
+        score = np.where(ok.to_numpy(float) == 1.0, zz if higher else -zz, np.nan)
+        best = None
+        if np.isfinite(score).any():
+            best = np.unravel_index(np.nanargmax(score), zz.shape)
+            ax.plot(xs[best[1]], ys[best[0]], marker="*", color="tab:red", markersize=12, linestyle="none",
+                    label=f"best {zz[best]:.2f}" + (f" ({method})" if method else ""))
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=8)
         ax.set_xlabel(x)
         ax.set_ylabel(y)
         ax.set_title(cyc)
@@ -82,19 +133,18 @@ def heat_map(df, x: str, y: str):
         keep(fig, f"{cyc}:x", xs)
         keep(fig, f"{cyc}:y", ys)
         keep(fig, f"{cyc}:z", zz)
+        keep(fig, f"{cyc}:best", [] if best is None else [xs[best[1]], ys[best[0]]])
     return fig
 
 
-def _mark_other_fit(ax, rows, x, y):
-    """Cross the cells whose charge balance used another way than most cells (the J1711 correction's
-    fallback from the two-run line to the efficiency conversion, docs/SWEEPS.md section 3): a step
-    between such cells is partly the method's."""
-    if "charge_balance_method" not in rows.columns or rows["charge_balance_method"].nunique() < 2:
-        return
-    common = rows["charge_balance_method"].mode().iloc[0]
-    other = rows[rows["charge_balance_method"] != common]
-    ax.plot(other[x].astype(float), other[y].astype(float), "x", color="white", markersize=7, linestyle="none",
-            label=f"charge balance not {common}")
+def _mark_other_fit(ax, other, x, y, method):
+    """Cross the cells of the runs ``other`` whose charge balance used another way than ``method``, the
+    one ranked (:func:`ranked_method`; the J1711 correction's fallback from the two-run line to the
+    efficiency conversion, docs/SWEEPS.md section 3): a step between such cells is partly the
+    method's, and they are not ranked."""
+    if len(other):
+        ax.plot(other[x].astype(float), other[y].astype(float), "x", color="white", markersize=7,
+                linestyle="none", label=f"charge balance not {method}: not ranked")
 
 
 def _edges(centres):
@@ -182,7 +232,8 @@ CAPTIONS = {
     "sweep_heat_map": "The metric over the first two grid parameters, one panel per schedule (mean over any "
                       "other parameter in each cell); the star marks the best cell; a cross marks a cell whose "
                       "charge balance took another way than most (the two-run J1711 line falls back to the "
-                      "efficiency conversion): a step next to it is partly the method's, not the design's.",
+                      "efficiency conversion): a step next to it is partly the method's, not the design's, and "
+                      "the star and the best designs leave such cells out.",
     "sweep_tornado": "Sensitivities: the change of the metric from the low to the high end of each parameter's "
                      "range, the others held, read from a least-squares plane through every design (each "
                      "variant's mean over the schedules); R² says how much of the spread the plane explains.",
@@ -207,4 +258,5 @@ def sweep_builders(df, parameters):
     return out
 
 
-__all__ = ["heat_map", "tornado", "pareto", "pareto_front", "sensitivities", "sweep_builders", "CAPTIONS", "metric"]
+__all__ = ["heat_map", "tornado", "pareto", "pareto_front", "sensitivities", "sweep_builders", "CAPTIONS", "metric",
+           "ranked", "ranked_method"]

@@ -13,7 +13,7 @@ from pathlib import Path
 from .. import __version__
 from ..io import check_outputs, staged_directory, write_files
 from ..plots.sets import figure_files, write_figures
-from ..plots.sweep import CAPTIONS, designs, metric, sweep_builders
+from ..plots.sweep import CAPTIONS, designs, metric, ranked, sweep_builders
 from ..report import _CSS, _e, _img, _table
 from .store import load_sweep
 
@@ -25,8 +25,10 @@ def best_rows(df, n=5) -> list[list[str]]:
     """Header + the ``n`` best design runs by the metric (saving, else fuel): the vehicle (when the
     spec has several), the parameters, the fuel and the metric (once, when it is the fuel).  A fuel
     in kg compares runs of one schedule only (a longer schedule burns more): without a baseline's
-    saving, the ``n`` best of each schedule, schedule by schedule (:func:`ranked_per_schedule`)."""
-    rows = designs(df)
+    saving, the ``n`` best of each schedule, schedule by schedule (:func:`ranked_per_schedule`).  Only
+    the runs of one charge-balance method are ranked (:func:`~isasim.plots.sweep.ranked`,
+    :func:`unranked_note`)."""
+    rows = ranked(df)[0]
     if rows.empty:
         return []
     z, label, higher = metric(df)
@@ -41,6 +43,18 @@ def best_rows(df, n=5) -> list[list[str]]:
                     *(f"{r[p]:g}" if isinstance(r[p], (int, float)) else str(r[p]) for p in params),
                     f"{r['fuel_kg']:.4f}", *([f"{r[z]:.3f}"] if z != "fuel_kg" else [])])
     return out
+
+
+def unranked_note(df) -> str | None:
+    """Why some design runs are not among the best designs (corrected by another charge-balance method
+    than the one ranked, :func:`~isasim.plots.sweep.ranked`), or None when every run is ranked."""
+    _, method, out = ranked(df)
+    if out.empty:
+        return None
+    others = ", ".join(sorted(out["charge_balance_method"].unique()))
+    return (f"{len(out)} of {len(designs(df))} design runs were charge-balanced by {others}, not {method}: they are "
+            "not ranked among the best designs (the two ways of correcting differ by more than neighbouring designs "
+            "do; docs/SWEEPS.md section 3); their rows are in the table, and a heat map crosses their cells")
 
 
 def ranked_per_schedule(df) -> bool:
@@ -59,7 +73,9 @@ def sweep_section(df, figures: dict) -> str:
              f"<code>{_e(info.get('source', ''))}</code>, isasim {_e(info.get('isasim_version', __version__))}.</p>"]
     best = best_rows(df, 10)
     if best:
-        parts += ["<h3>Best designs</h3>", _table(best, numeric_from=1)]
+        note = unranked_note(df)
+        parts += ["<h3>Best designs</h3>", *([f"<p>{_e(note)}.</p>"] if note else []),
+                  _table(best, numeric_from=1)]
     for stem, paths in figures.items():
         png = next(p for p in paths if str(p).endswith(".png"))
         parts.append(f'<figure id="{_e(stem)}">{_img(png)}<figcaption>{_e(CAPTIONS.get(stem, stem))}'
@@ -96,4 +112,4 @@ def write_sweep_figures(directory, force=False, log=None) -> dict:
     return final
 
 
-__all__ = ["best_rows", "sweep_section", "render_html", "write_sweep_figures"]
+__all__ = ["best_rows", "unranked_note", "sweep_section", "render_html", "write_sweep_figures"]

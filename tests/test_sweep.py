@@ -196,6 +196,13 @@ def test_whole_numbers_and_decimals_mix_in_a_grid(tmp_path, short_cycle):
     assert load_sweep(tmp_path / "out")["strategy.decision_rate_hz"].tolist() == [2.0, 10.5]
 
 
+def test_a_sampled_whole_number_option_is_rounded():
+    spec = load_spec({"sweep": {"vehicles": ["hmmwv-isa"], "cycles": ["udds"], "strategy": "ecms"},
+                      "sample": {"n": 8, "strategy.n_levels": [3, 41], "strategy.s": [1, 3]}})
+    points = design_points(spec)
+    assert all(isinstance(p["strategy.n_levels"], int) and isinstance(p["strategy.s"], float) for p in points)
+
+
 def test_a_directory_whose_batches_mixed_types_is_named_with_its_column(tmp_path):
     """A sweep run before the option types were checked ("strategy.regen" = [true, 0.5]) wrote a bool
     column in one batch file and a float one in another: load_sweep raised pyarrow's ArrowTypeError

@@ -134,10 +134,17 @@ def option_problem(kind, value) -> str | None:
     elif kind == "int":
         ok = isinstance(value, (int, np.integer)) and not boolean
     elif kind == "float":
-        ok = isinstance(value, (int, float, np.integer, np.floating)) and not boolean and math.isfinite(value)
+        ok = isinstance(value, (int, float, np.integer, np.floating)) and not boolean and _finite(value)
     else:
         ok = True
     return None if ok else f"expected {OPTION_EXPECTED[kind]}"
+
+
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:                     # an integer beyond any float
+        return False
 
 
 def check_option_types(strategy) -> None:

@@ -17,7 +17,8 @@ File format (docs/SWEEPS.md)::
     "body.test_mass_kg" = [3500, 4700]
 
 A parameter is a vehicle key path ``section.key`` (``key`` alone for a top-level key) or
-``strategy.OPTION`` (an option of the strategy object).  Every variant is built with
+``strategy.OPTION`` (an option of the strategy object; its values, and the [sweep] strategy's
+options, are checked against the type of the strategy class's field when the spec is read).  Every variant is built with
 :meth:`Vehicle.modified <isasim.Vehicle.modified>` (the vehicle file's own validation)
 and its strategy is checked against it before any run: an error names the spec file,
 the variant and its parameters, and the key.

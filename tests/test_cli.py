@@ -426,6 +426,11 @@ def test_run_charge_balance_of_ecms_searches_its_equivalence_factor(capsys):
     fixed = json.loads(capsys.readouterr().out)
     assert "at the truck's own rate" in fixed["charge_balance"]
     assert fixed["fuel_kg"] == pytest.approx(s["fuel_kg"], rel=0.005)      # the two balances agree within 0.5 %
+    # the searched s from another initial SOC (it was refused: "--initial-soc and --charge-balance exclude ...")
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", "udds", "--strategy", "ecms", "--charge-balance",
+                 "--initial-soc", "0.8", "--json"]) == 0
+    high = json.loads(capsys.readouterr().out)
+    assert high["soc_initial"] == 0.8 and abs(high["soc_final"] - 0.8) <= 0.002
 
 
 def test_run_hybrid_options(capsys):

@@ -274,11 +274,14 @@ def test_j1711_correction_is_used_and_reported_when_the_search_cannot_balance(hy
     assert 0.2 < eta < 0.4
 
 
-def test_without_a_line_the_correction_is_at_the_trucks_own_rate(hybrid):
-    """ECMS of fixed s ends with the same battery energy change from any initial SOC: no line through two
-    runs.  The correction is then at the truck's own J1711 rate on the cycle (Table 3's and `isasim
-    optimal`'s); it was the run's average engine x ISA efficiency, whose ISA term counted the motoring and
-    spin losses (0.127 kg/MJ against the rate's 0.0625 on udds, a review found)."""
+def test_without_an_interior_balance_the_correction_is_at_the_trucks_own_rate(hybrid):
+    """ECMS of fixed s ends with the same battery energy change from any initial SOC: no SOC to search and
+    no line through two runs.  The correction is at the truck's own J1711 rate on the cycle (Table 3's and
+    `isasim optimal`'s), without the search; it was the run's average engine x ISA efficiency, whose ISA
+    term counted the motoring and spin losses (0.127 kg/MJ against the rate's 0.0625 on udds, a review
+    found).  The paper's rule, which no interior SOC balances, is corrected at the same rate, so `isasim
+    run --charge-balance` gives Table 2's number (it gave the two-run line's: 3.043 kg against 3.105 on
+    paper-combined, 2.415 against optimal's 2.469 on udds)."""
     from isasim.components.battery import stored_energy_J
     from isasim.simulation.ablation import correction_rate
     from isasim.strategies import EcmsStrategy
@@ -288,7 +291,11 @@ def test_without_a_line_the_correction_is_at_the_trucks_own_rate(hybrid):
     d_e = stored_energy_J(hybrid.battery, res.initial_state["soc"], res.final_state["soc"])
     assert res.fuel_correction_kg == pytest.approx(-rate["rate_kg_J"] * d_e, rel=1e-12)
     assert f"{rate['rate_kg_per_MJ']:.4f} kg/MJ" in res.summary()["charge_balance"]
-    assert res.meta["charge_balance_runs"] >= 2 + 2 + len(rate["factors"])
+    assert res.meta["charge_balance_runs"] == len(rate["factors"]) + 1          # no search: the rate and the run
+    paper = simulate_charge_balanced(hybrid, "udds")
+    assert paper.meta["charge_balance_fit"] == "rate" and "does not sustain charge" in paper.meta["charge_balance"]
+    d_e = stored_energy_J(hybrid.battery, paper.initial_state["soc"], paper.final_state["soc"])
+    assert paper.fuel_correction_kg == pytest.approx(-rate["rate_kg_J"] * d_e, rel=1e-12)
 
 
 @pytest.mark.parametrize("kwargs", [{"soc_min": 0.9, "soc_max": 0.8}, {"decision_rate_hz": 0.0},

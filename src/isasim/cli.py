@@ -118,24 +118,29 @@ def _simulate_run(args, vehicle, cycle, dt, sampling):
     from .simulation.charge_balance import simulate_charge_balanced
     strategy = _strategy_of(args)
     if args.charge_balance:
-        if args.initial_soc is not None:
-            raise InputError("--initial-soc and --charge-balance exclude each other (the balance searches it)")
         if args.strategy == "ecms" and args.ecms_s is None:
-            return _ecms_sustaining(vehicle, cycle, strategy, dt, sampling)
+            return _ecms_sustaining(vehicle, cycle, strategy, dt, sampling, args.initial_soc)
+        if args.initial_soc is not None:
+            raise InputError("--initial-soc and --charge-balance exclude each other (the balance searches the "
+                             "initial SOC, or corrects the run from the vehicle file's; only --strategy ecms "
+                             "without --ecms-s, whose balance searches its equivalence factor, takes both)")
         return simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt, **sampling)
     return simulate(vehicle, cycle, strategy, dt_s=dt, initial_soc=args.initial_soc, **sampling)
 
 
-def _ecms_sustaining(vehicle, cycle, strategy, dt, sampling):
-    """ECMS charge-balanced by its own method: the equivalence factor searched so that the run from the
-    vehicle's initial SOC ends there (``find_sustaining_s``, as ``isasim optimal`` does).  An ECMS of
-    fixed ``s`` drains or charges the same energy from any initial SOC, so the initial-SOC search has
-    nothing to find; where no ``s`` sustains the charge, the balance of any strategy, with the reason."""
+def _ecms_sustaining(vehicle, cycle, strategy, dt, sampling, initial_soc=None):
+    """ECMS charge-balanced by its own method: the equivalence factor searched so that the run from
+    ``initial_soc`` (default the vehicle's) ends there (``find_sustaining_s``, as ``isasim optimal``
+    does).  An ECMS of fixed ``s`` drains or charges about the same energy from any initial SOC, so the
+    initial-SOC search has nothing to find; where no ``s`` sustains the charge, the correction from the
+    vehicle's initial SOC at the truck's own rate, with the reason."""
     from dataclasses import replace
     from .simulation.charge_balance import find_sustaining_s, simulate_charge_balanced
     try:
-        return find_sustaining_s(vehicle, cycle, strategy, dt_s=dt, **sampling).result
+        return find_sustaining_s(vehicle, cycle, strategy, initial_soc=initial_soc, dt_s=dt, **sampling).result
     except InputError as exc:
+        if initial_soc is not None:
+            raise InputError(f"--initial-soc {initial_soc:g} --charge-balance: {exc}") from None
         res = simulate_charge_balanced(vehicle, cycle, strategy, dt_s=dt, **sampling)
         why = f"no sustaining equivalence factor ({exc}); " + res.meta["charge_balance"]
         return replace(res, meta={**res.meta, "charge_balance": why})
@@ -540,11 +545,11 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--charge-balance", action="store_true",
                    help="search the initial SOC so that the run ends where it started (within 0.5 %%); where "
                         "no SOC inside the window does (a strategy that charges toward a target of its own, as "
-                        "the paper's does), correct the fuel to no net battery energy (SAE J1711) instead, by "
-                        "the line through two runs or, without one, at the truck's own rate (as isasim "
-                        "optimal and Table 3 do); --strategy ecms without --ecms-s: search the equivalence "
-                        "factor that ends the run where it started (within 0.2 %%). The summary's "
-                        "charge_balance line says which")
+                        "the paper's does), correct the fuel to no net battery energy (SAE J1711) instead, at "
+                        "the truck's own rate, as isasim reproduce (Table 3) and isasim optimal do; --strategy "
+                        "ecms without --ecms-s: search the equivalence factor that ends the run where it "
+                        "started (within 0.2 %%; from --initial-soc if given). The summary's charge_balance "
+                        "line says which")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(

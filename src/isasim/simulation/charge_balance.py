@@ -12,17 +12,18 @@ ends where it started (the paper: 50 % initial and final SOC).  Two methods:
    search never goes there.
 2. **SAE J1711-style correction from the vehicle's initial SOC** (when ``f`` does not
    change sign inside that range, i.e. the strategy cannot sustain charge at an interior
-   SOC, or the search does not converge): the run from the vehicle file's initial SOC
-   (50 %) is corrected to zero net battery energy change ``dE`` (stored chemical
-   energy).  With a ``rate_kg_J`` given, ``correction = -rate dE``; otherwise two runs at
-   different initial SOCs give fuel against ``dE`` and the straight line through them is
-   read at ``dE = 0``; when ``dE`` does not depend on the initial SOC (no line to draw),
-   or the line does not rise (more stored energy for no more fuel), :func:`simulate_charge_balanced`
-   corrects the run at the truck's own J1711 rate on the cycle (the slope of fuel against
-   ``dE`` over the base hybrid's runs at several alternator loads,
-   :func:`isasim.simulation.ablation.correction_rate`: Table 3's and ``isasim optimal``'s
-   rate, three more runs); only where that rate cannot be fitted, and in the two-run
-   correction of a sweep (:func:`simulate_j1711`, a fixed cost of two runs), ``dE`` is
+   SOC, or the search does not converge; and for an ECMS of fixed ``s``, which ends with
+   about the same ``dE`` from any initial SOC, without the search): the run from the
+   vehicle file's initial SOC (50 %) is corrected to zero net battery energy change ``dE``
+   (stored chemical energy), ``correction = -rate dE``, at ``rate_kg_J`` if given, else at
+   the truck's own J1711 rate on the cycle: the slope of fuel against ``dE`` over its base
+   hybrid's runs at several alternator loads (:func:`isasim.simulation.ablation.correction_rate`,
+   three runs), the rate ``isasim reproduce`` (Table 3's protocol) and ``isasim optimal``
+   correct at, so the three commands give one number for one run.  Where no rate can be
+   fitted, and in a sweep's two-run correction (:func:`simulate_j1711`, a fixed cost of two
+   runs), two runs at different initial SOCs give fuel against ``dE`` and the straight line
+   through them is read at ``dE = 0``; when ``dE`` does not depend on the initial SOC (no
+   line to draw), or the line does not rise (more stored energy for no more fuel), ``dE`` is
    converted to fuel at the run's own average engine brake efficiency and ISA efficiency.
    The charge-balance text says why the search was not used.  The correction (corrected
    fuel minus the run's own) is kept in ``Result.fuel_correction_kg``, apart from the
@@ -65,15 +66,31 @@ def simulate_charge_balanced(vehicle, cycle, strategy=None, tol_soc: float = 0.0
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     if not veh.is_hybrid:
         raise InputError(f"{veh.name} has no battery: there is no charge to balance")
-    res, reason, runs = search_balanced(veh, cycle, strategy, tol_soc, max_iter, edge_margin, **kwargs)
+    if _fixed_ecms(strategy):
+        res, runs = None, 0
+        reason = ("because an ECMS of fixed s ends with about the same battery energy change from any initial "
+                  "SOC (an initial-SOC search finds at most the edge of its range)")
+    else:
+        res, reason, runs = search_balanced(veh, cycle, strategy, tol_soc, max_iter, edge_margin, **kwargs)
     if res is not None:
         return res
+    how = "given"
+    if rate_kg_J is None and (fitted := _rate_or_none(veh, cycle, kwargs)) is not None:
+        rate_kg_J, runs = fitted["rate_kg_J"], runs + len(fitted["factors"])
+        how = (f"the truck's own rate (its base hybrid at {', '.join(f'{x:g}' for x in fitted['factors'])} x the "
+               "electrical load, as isasim reproduce and isasim optimal correct)")
     if rate_kg_J is not None:
         base = simulate(veh, cycle, strategy, initial_soc=veh.initial_soc, **kwargs)
         res = correct_at_rate(base, rate_kg_J, f"SAE J1711-style correction from the initial SOC "
-                                               f"{veh.initial_soc:g}, {reason}")
-        return replace(res, meta={**res.meta, "charge_balance_runs": runs + 1})
-    return _j1711_correction(veh, cycle, strategy, runs, reason, rate_fallback=True, **kwargs)
+                                               f"{veh.initial_soc:g} at {how}, {reason}")
+        return replace(res, meta={**res.meta, "charge_balance_runs": runs + 1, "charge_balance_fit": "rate"})
+    return _j1711_correction(veh, cycle, strategy, runs, reason, **kwargs)
+
+
+def _fixed_ecms(strategy) -> bool:
+    """Whether ``strategy`` is an ECMS of fixed equivalence factor (not the adaptive one)."""
+    from ..strategies.ecms import EcmsStrategy
+    return type(strategy) is EcmsStrategy
 
 
 def simulate_j1711(vehicle, cycle, strategy=None, **kwargs):
@@ -157,9 +174,9 @@ def correct_at_rate(res, rate_kg_J: float, how: str):
                        "charge_balance_method", "j1711"), "charge_correction_rate_kg_J": rate_kg_J})
 
 
-def _j1711_correction(veh, cycle, strategy, runs, reason="", rate_fallback=False, **kwargs):
+def _j1711_correction(veh, cycle, strategy, runs, reason="", **kwargs):
     """Fuel read at zero net battery energy change from two runs (SAE J1711-style); without a rising
-    line, at the truck's own rate (``rate_fallback``, three more runs) or the run's efficiencies."""
+    line, at the run's own efficiencies."""
     from ..components.battery import stored_energy_J
     pts = []
     for s0 in (veh.initial_soc, 0.5 * (veh.initial_soc + veh.battery.soc_max)):
@@ -177,15 +194,6 @@ def _j1711_correction(veh, cycle, strategy, runs, reason="", rate_fallback=False
                          f"brake work (fuel {f1:.4g} kg, battery energy change {e1 / 1e6:+.3f} MJ), so the battery's "
                          f"energy cannot be converted to fuel; the vehicle does not sustain its charge "
                          f"on this cycle (run without the charge balance to see the run)")
-    elif rate_fallback and (fitted := _rate_or_none(veh, cycle, kwargs)) is not None:
-        # no line through the two runs (the energy change does not depend on the initial SOC, or the
-        # fuel does not follow it): the truck's own rate, measured on its base hybrid
-        fuel0 = f1 - fitted["rate_kg_J"] * e1
-        how = (f"SAE J1711-style correction at the truck's own rate {fitted['rate_kg_per_MJ']:.4f} kg/MJ (base "
-               f"hybrid at {', '.join(f'{x:g}' for x in fitted['factors'])} x the electrical load; "
-               f"the two runs' energy changes {e1 / 1e6:+.3f} and {e2 / 1e6:+.3f} MJ give no rising line)")
-        fit = "rate"
-        runs += len(fitted["factors"])
     else:
         # the energy change does not depend on the initial SOC (or the fuel does not follow it):
         # convert it at the run's own average efficiencies (engine brake efficiency x ISA

@@ -166,7 +166,7 @@ def test_staged_directory_failure_and_foreign_files(tmp_path):
     with pytest.raises(InputError, match="already exists"):
         check_output_dir(out, ["summary.json"])
     (out / "notes.txt").write_text("mine")
-    with pytest.raises(InputError, match="notes.txt, which is not part of a run's"):
+    with pytest.raises(InputError, match="notes.txt, which is not part of an isasim output .a run's, a map's, an optimum's or reproduce's."):
         check_output_dir(out, force=True)
     with pytest.raises(InputError, match="current directory"):
         os.chdir(out)

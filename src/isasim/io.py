@@ -283,9 +283,11 @@ def _refuse_foreign(out: Path, holds: str) -> None:
     except OSError as exc:
         raise InputError(f"{exc.filename or out}: cannot read ({exc.strerror or exc})") from None
     if foreign is not None:
-        raise InputError(f"{out}: holds {foreign}, which is not part of a run's, a map's or reproduce's "
-                         "output, so nothing was changed; give a new or empty directory (--force replaces "
-                         "only such an output directory, as a whole)")
+        what = ("is not part of isasim's figures (PNG and SVG files)" if holds == "figures" else
+                "is not part of an isasim output (a run's, a map's, an optimum's or reproduce's)")
+        advice = ("move it out of the figures folder" if holds == "figures" else
+                  "give a new or empty directory (--force replaces only such an output directory, as a whole)")
+        raise InputError(f"{out}: holds {foreign}, which {what}, so nothing was changed; {advice}")
 
 
 def sweep_stale(parent) -> list[Path]:

@@ -424,6 +424,11 @@ def test_the_reference_is_named_and_a_different_truck_is_warned_of(tmp_path, cap
     assert "added_mass_kg" not in warning
     out["conventional"]["reference"]["not_hybridization"] = []
     assert reference_warning(out) is None
+    # a conventional truck given with --conventional is compared alike (a pickup against the HMMWV hybrid: -106 %
+    # "saving" with no warning, a re-review found); the hybrid's own base truck given so differs in its hardware only
+    assert {k for k, _, _ in counterpart_differences(hyb, isasim.load_vehicle("hmmwv"))} == hybridization_keys()
+    other = {k for k, _, _ in counterpart_differences(hyb, isasim.load_vehicle("colorado-duramax"))}
+    assert "[body] wheel_radius_m" in other and len(other - hybridization_keys()) > 10
 
 
 def test_the_dp_mpg_uses_the_hybrids_fuel_density(tmp_path):

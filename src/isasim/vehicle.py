@@ -343,6 +343,12 @@ def conventional_counterpart(vehicle: "Vehicle") -> "Vehicle | None":
     return None if base is None else load_vehicle(base)
 
 
+def _source_file(vehicle) -> Path | None:
+    """The file a vehicle was read from (a modified copy's: its original's), or None."""
+    path = Path(vehicle.source.removesuffix(MODIFIED_SUFFIX))
+    return path if path.is_file() else None
+
+
 def _counterpart_file(vehicle) -> Path | None:
     """The file of :func:`conventional_counterpart`, or None."""
     path = Path(vehicle.source.removesuffix(MODIFIED_SUFFIX))
@@ -362,15 +368,16 @@ HYBRID_SECTIONS = ("isa", "battery")
 _LABEL_KEYS = ("extends", "name", "description")
 
 
-def counterpart_differences(vehicle: "Vehicle") -> list[tuple[str, object, object]]:
-    """How a hybrid differs from its :func:`conventional_counterpart` outside ``[isa]`` and ``[battery]``:
-    ``(key, hybrid's value, counterpart's value)`` for every key of the two merged documents that differs
-    (``"[body] added_mass_kg"``, ``152.0``, ``None`` where the counterpart does not set it), in file order.
-    Empty where the hybrid has no counterpart."""
-    base = _counterpart_file(vehicle)
-    if base is None:
+def counterpart_differences(vehicle: "Vehicle", other: "Vehicle | None" = None) -> list[tuple[str, object, object]]:
+    """How a hybrid differs from its :func:`conventional_counterpart` (or from ``other``, a vehicle read
+    from a file) outside ``[isa]`` and ``[battery]``: ``(key, hybrid's value, the other's value)`` for
+    every key of the two merged documents that differs (``"[body] added_mass_kg"``, ``152.0``, ``None``
+    where the other does not set it), in file order.  Empty where there is nothing to compare with."""
+    base = _counterpart_file(vehicle) if other is None else _source_file(other)
+    mine = _source_file(vehicle)
+    if base is None or mine is None:
         return []
-    mine = _read_with_extends(Path(vehicle.source.removesuffix(MODIFIED_SUFFIX)))
+    mine = _read_with_extends(mine)
     theirs = _read_with_extends(base)
     out = []
     for key in list(mine) + [k for k in theirs if k not in mine]:

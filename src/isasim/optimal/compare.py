@@ -175,6 +175,10 @@ def reference_text(out: dict) -> str:
     return f"savings against {ref['vehicle']} ({ref['how']})"
 
 
+#: The differences :func:`reference_warning` names (the JSON has them all).
+MAX_SHOWN = 4
+
+
 def reference_warning(out: dict) -> str | None:
     """A warning where the hybrid differs from its conventional counterpart in keys that no packaged hybrid
     changes of its own counterpart (:func:`isasim.vehicle.counterpart_differences`,
@@ -182,7 +186,9 @@ def reference_warning(out: dict) -> str | None:
     ref = out["conventional"]["reference"]
     if not ref["not_hybridization"]:
         return None
-    keys = ", ".join(f"{key} = {a!r} (there {'unset' if b is None else repr(b)})" for key, a, b in ref["not_hybridization"])
+    shown, rest = ref["not_hybridization"][:MAX_SHOWN], len(ref["not_hybridization"]) - MAX_SHOWN
+    keys = ", ".join(f"{key} = {a!r} (there {'unset' if b is None else repr(b)})" for key, a, b in shown)
+    keys += f" and {rest} more (conventional.reference in --json)" if rest > 0 else ""
     return (f"the hybrid differs from {ref['vehicle']}, the conventional truck its savings are measured against, "
             f"in more than its hybrid hardware: {keys}; the savings include the effect of these changes (measure "
             "against a conventional file with the same changes: --conventional FILE)")
@@ -215,8 +221,9 @@ def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.
                      "not_hybridization": [d for d in differences if d[0] not in hybridization_keys()]}
     else:
         conv = load_vehicle(conventional)
-        reference = {"vehicle": conv.name, "how": "given with --conventional", "differences": [],
-                     "not_hybridization": []}
+        differences = [[key, a, b] for key, a, b in counterpart_differences(hyb, conv)]
+        reference = {"vehicle": conv.name, "how": "given with --conventional", "differences": differences,
+                     "not_hybridization": [d for d in differences if d[0] not in hybridization_keys()]}
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
     if conv.is_hybrid:
         raise InputError(f"--conventional {conv.name}: expected a vehicle without ISA")

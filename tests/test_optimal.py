@@ -447,5 +447,5 @@ def test_the_dp_mpg_uses_the_hybrids_fuel_density(tmp_path):
     gallons_per_mile_conv = 1.0 / c["mpg_quasi_static"]
     miles = c["fuel_kg_quasi_static"] / conv.fuel_density_kg_L / gallons_per_mile_conv      # in litres x miles/gal
     assert out["dp"]["mpg"] == pytest.approx(miles / (out["dp"]["fuel_kg"] / hyb.fuel_density_kg_L), rel=1e-12)
-    assert c["reference"] == {"vehicle": "colorado-duramax", "how": "given with --conventional",
-                              "differences": [], "not_hybridization": []}
+    assert c["reference"]["vehicle"] == "colorado-duramax" and c["reference"]["how"] == "given with --conventional"
+    assert len(c["reference"]["not_hybridization"]) > 10          # another truck: warned of

@@ -65,3 +65,25 @@ def test_an_uncompiled_decide_is_named():
 def test_an_object_that_is_no_strategy_is_named():
     with pytest.raises(isasim.InputError, match="lacks .*initial_state"):
         isasim.simulate("hmmwv-isa", CYCLE, type("Half", (), {"name": "half", "decide": decide_ok})())
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's disk cache")
+def test_a_strategy_typed_at_the_python_prompt_compiles(tmp_path):
+    """A decide defined at the plain Python prompt, in `python -c` or through exec has no source file:
+    numba cannot cache it, and isasim's @jit raised "cannot cache function 'd__cc': no locator available
+    for file '<stdin>'" at decoration (a review).  It is compiled without the disk cache; the loop, keyed
+    by its byte code, is cached as any (the second process reads it)."""
+    import os
+    import subprocess
+    import sys
+    code = ("import isasim\nfrom isasim._jit import jit\nfrom isasim.strategies import PaperStrategy\n"
+            "@jit\ndef decide_idle(sp, comp, x, state):\n    return 0.0, True, 0\n"
+            "class Idle(PaperStrategy):\n    name = 'idle'\n    decide = staticmethod(decide_idle)\n"
+            "r = isasim.simulate('hmmwv-isa', 'nycc', Idle())\n"
+            "print(r.summary()['engine_off_time_s'], r.meta['kernel'])\n")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    runs = [subprocess.run([sys.executable, "-"], input=code, env=env, capture_output=True, text=True)
+            for _ in range(2)]
+    for run in runs:
+        assert run.returncode == 0, run.stderr[-2000:]
+    assert [run.stdout.split() for run in runs] == [["0.0", "compiled"], ["0.0", "cache"]]

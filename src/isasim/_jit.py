@@ -129,9 +129,26 @@ else:
         opts.update(kwargs)
         if func is None:
             return lambda f: jit(f, entry=entry, **kwargs)
+        if opts["cache"] and not _cacheable(func):
+            opts["cache"] = False
         if entry:
             return numba.njit(**opts)(func)
         return Compiled(func, opts)
+
+    def _cacheable(func) -> bool:
+        """Whether numba can cache ``func`` on disk: it needs the source file (or an IPython cell).  A
+        function typed at the plain Python prompt, in ``python -c`` or through ``exec`` has none
+        (numba raises "no locator available for file '<stdin>'" at decoration): it is compiled
+        without the disk cache, once per process.  (Asked of numba only for such a pseudo-file, whose name
+        starts with "<": a module's functions are cacheable, and asking costs time at import.)"""
+        if not func.__code__.co_filename.startswith("<"):
+            return True
+        from numba.core.caching import FunctionCache
+        try:
+            FunctionCache(func)
+        except RuntimeError:
+            return False
+        return True
 
     class Compiled:
         """A compiled function with two faces (see the module docstring, compile-time notes).

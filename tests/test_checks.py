@@ -144,3 +144,16 @@ def test_a_schedule_beyond_tyre_grip_warns_though_its_miss_is_short():
     for name in ("paper-combined", "us06", "wltc3b", "nycc"):
         ref = isasim.simulate("hmmwv", name).series["schedule_speed_m_s"]
         assert np.max(np.abs(np.diff(ref))) / 0.1 < 4.0
+
+
+def test_a_nan_in_the_books_is_a_nan_audit_error_not_a_perfect_one():
+    """A run whose decide returned NaN had residual_J = nan but rel_error = 0.0 (the scale's `> 0` test is
+    False for NaN), a review found: the summary showed a perfectly closing audit for a broken run."""
+    import dataclasses
+    import math
+    res = isasim.simulate("hmmwv", "nycc")
+    for key in ("fuel_J", "aero_J"):
+        broken = dataclasses.replace(res, totals={**res.totals, key: math.nan})
+        audit = broken.energy_audit()
+        assert math.isnan(audit["residual_J"]) and math.isnan(audit["rel_error"]), key
+    assert abs(res.energy_audit()["rel_error"]) < 1e-9

@@ -4,6 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import math
+
 import numpy as np
 
 from ..components.battery import capacitor_energy_J, stored_energy_J
@@ -158,7 +160,8 @@ class Result:
         # relative to the fuel energy; a run that burns none (a hybrid that never restarts) is
         # measured against the largest energy that did flow, so its books are still checked
         scale = fuel if fuel > 0 else max([abs(v) for v in sinks.values()] + [0.0])
-        rel = (fuel - total) / scale if scale > 0 else 0.0
+        # (a NaN anywhere in the books is a NaN error, never a perfect 0: the comparison below is False for it)
+        rel = (fuel - total) / scale if scale > 0 else 0.0 if scale == 0 else math.nan
         return {"fuel_J": fuel, **sinks, "residual_J": fuel - total, "rel_error": rel}
 
     # ---------------------------------------------------------------- summary

@@ -12,6 +12,7 @@ import isasim.cli
 import isasim.io
 from conftest import AUDIT_TOL_HYBRID
 from isasim import InputError, Result
+from isasim.errors import InputWarning
 from isasim.simulation import storage
 from isasim.simulation.charge_balance import simulate_charge_balanced
 
@@ -105,8 +106,15 @@ def test_saved_vehicle_is_the_run_s_even_if_the_file_changes(tmp_path):
     back = Result.load(tmp_path / "run")
     assert back.vehicle.values["body"]["test_mass_kg"] == 3000.0
     same(back.summary(), res.summary())
-    other = Result.load(tmp_path / "run", vehicle="hmmwv")     # an explicit vehicle replaces it
+    # an explicit vehicle replaces it; another truck's name is warned of (a review drew a hmmwv-isa run's
+    # operating points on the Colorado's BSFC map in silence)
+    with pytest.warns(InputWarning, match=r"the run is of light, read with the vehicle hmmwv: its figures"):
+        other = Result.load(tmp_path / "run", vehicle="hmmwv")
     assert other.vehicle.name == "hmmwv"
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Result.load(tmp_path / "run", vehicle=tmp_path / "light.toml").vehicle.name == "light"   # the run's own
 
 
 def test_a_vehicle_of_the_other_kind_is_refused(tmp_path, conv, capsys):

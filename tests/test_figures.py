@@ -224,6 +224,21 @@ def test_fig12_regen_zoom(isa):
         fig12_regen_zoom(isa, window=(5000.0, 6000.0))
 
 
+def test_the_isa_figures_of_a_run_that_cannot_have_them_say_why(conv):
+    """Fig. 10 and Fig. 12 of a conventional run raised a bare KeyError ('isa_power_W'), and Fig. 12 of a
+    run with regeneration switched off (0.04 kJ) drew its load-point charging while braking as "brake
+    regeneration" (a review): a ValueError that says why, which the figure sets turn into a skipped-figure
+    note."""
+    from isasim.strategies import PaperStrategy
+    for fig in (fig10_power, fig12_regen_zoom, regen_window):
+        with pytest.raises(ValueError, match="hmmwv on .*: the vehicle has no ISA"):
+            fig(conv)
+    off = isasim.simulate("hmmwv-isa", "nycc", PaperStrategy(regen=False))
+    assert 0.0 <= off.summary()["regen_energy_kJ"] < 1.0
+    with pytest.raises(ValueError, match=r"no regenerative braking to show \(0\.\d\d kJ in all, below 1 kJ\)"):
+        fig12_regen_zoom(off)
+
+
 @pytest.mark.parametrize("which", ["conv", "isa"])
 def test_fig13_14_operating_points(which, conv, isa):
     r = conv if which == "conv" else isa

@@ -38,8 +38,15 @@ def fig9_speed(conv=None, isa=None):
     return fig
 
 
+def _needs_isa(result, figure):
+    """ValueError (the figure skipped, with its note) for a run without an ISA."""
+    if not is_hybrid(result):
+        raise ValueError(f"{figure}: {run_label(result)}: the vehicle has no ISA")
+
+
 def fig10_power(isa):
     """Paper Fig. 10: the driver's power request, the engine power and the ISA power (kW) vs time."""
+    _needs_isa(isa, "Fig. 10")
     t = _time(isa)
     fig = new_figure(11.0, 4.5)
     ax = fig.add_subplot()
@@ -98,13 +105,24 @@ def fig11_engine_isa(conv=None, isa=None):
     return fig
 
 
+#: The least regenerative energy [J] a run needs for Fig. 12 (a switched-off regeneration leaves about 40 J).
+MIN_REGEN_J = 1e3
+
+
 def regen_window(isa, pad_s=REGEN_PAD_S):
     """(t0, t1) [s]: the braking stretch with the most regenerative ISA energy, padded by ``pad_s``.
 
     A stretch is a contiguous run of samples with the brake pedal pressed and a negative
     (generating) ISA torque; its energy is the sum of ``-isa_power_W * dt`` over the run
-    (ties: the longer run).  Raises ``ValueError`` if the run never regenerates.
+    (ties: the longer run).  Raises ``ValueError`` if the run regenerates less than
+    :data:`MIN_REGEN_J` in all (its regeneration switched off: a stretch of load-point charging
+    while braking would be drawn as "brake regeneration").
     """
+    _needs_isa(isa, "Fig. 12")
+    regen_J = float(np.sum(series(isa, "regen_power_W") * isa.interval_s))
+    if regen_J < MIN_REGEN_J:
+        raise ValueError(f"{run_label(isa)}: no regenerative braking to show ({regen_J / 1e3:.2f} kJ in all, "
+                         f"below {MIN_REGEN_J / 1e3:g} kJ)")
     t = _time(isa)
     mask = (series(isa, "brake_pedal") > 0.0) & (series(isa, "isa_torque_Nm") < 0.0)
     if not mask.any():
@@ -123,6 +141,7 @@ def fig12_regen_zoom(isa, window=None):
     ``window`` = (t0, t1) [s]; default :func:`regen_window` (the braking stretch with the
     most regenerative energy, padded by 5 s).
     """
+    _needs_isa(isa, "Fig. 12")
     t0, t1 = regen_window(isa) if window is None else (float(window[0]), float(window[1]))
     t = _time(isa)
     sel = (t >= t0) & (t <= t1)

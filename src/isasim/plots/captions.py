@@ -32,8 +32,10 @@ CAPTIONS = {
     "fig15_fuel_soc": "Paper Fig. 15: cumulative fuel (trapezoid of the 10 Hz samples of the fuel rate; the "
                       "legend also gives each run's total from the loop's exact integral, and a hybrid's fuel "
                       "corrected for its battery energy change where it was) and the hybrid's SOC.",
-    "energy_flow": "Where the fuel energy goes: the terms of each run's energy audit (they add up to the "
-                   "fuel energy, marked by the black tick, to the audit residual).  Not a figure of the paper.",
+    "energy_flow": "Where the fuel energy goes: the terms of each run's energy audit, positive ones stacked "
+                   "right of zero, negative ones (energy given back: the vehicle's potential energy on a descent, "
+                   "its motion or the battery's store) left of it; their signed sum is the fuel energy, marked by "
+                   "the black tick, to the audit residual.  Not a figure of the paper.",
     "table3_ablation": "Table 3 as bars: the share of the fuel saving attributed to each function of the "
                        "power management, isasim beside the paper, and the absolute contributions.",
 }

@@ -53,7 +53,9 @@ def simulate(vehicle, cycle, strategy=None, dt_s: float | None = None, sample_dt
     :class:`~isasim.strategies.PaperStrategy` for a hybrid, none for a conventional
     truck.  ``initial_soc`` overrides the vehicle file's (hybrids only).  The run
     starts at rest (engine idling, 1st gear, converter open) and ends at the
-    schedule's last sample time.  ``strategy`` may also be a name of :data:`STRATEGY_NAMES`
+    schedule's last sample time, or the nearest whole number of steps to it where ``dt_s`` does not
+    divide the schedule's duration (within ``dt_s / 2``: ``dt_s = 0.03`` ends udds at 1368.99 s;
+    ``meta["duration_s"]`` is the run's).  ``strategy`` may also be a name of :data:`STRATEGY_NAMES`
     (``"paper"``, ``"ecms"``, ``"aecms"``, ``"rule"``, ``"none"``; each with its defaults).
 
     Inputs are checked before any work (:class:`~isasim.errors.InputError`, one line): ``dt_s``

@@ -67,10 +67,10 @@ SCHEMA = {
     "road_load": {      # a coast-down's road force, the alternative to drag_area_m2 + rolling_resistance
         "A_lbf": F(0, 2000, "coast-down constant term A (EPA target coefficient) [lbf]", optional=True),
         "B_lbf_per_mph": F(-50, 50, "coast-down linear term B [lbf/mph]", optional=True),
-        "C_lbf_per_mph2": F(-1, 1, "coast-down quadratic term C, positive [lbf/mph^2]", optional=True),
+        "C_lbf_per_mph2": F(-1, 1, "coast-down quadratic term C (positive on any real vehicle) [lbf/mph^2]", optional=True),
         "f0_N": F(0, 1e4, "coast-down constant term f0 [N]", optional=True),
         "f1_N_per_m_s": F(-500, 500, "coast-down linear term f1 [N/(m/s)]", optional=True),
-        "f2_N_per_m2_s2": F(-10, 10, "coast-down quadratic term f2, positive [N/(m/s)^2]", optional=True),
+        "f2_N_per_m2_s2": F(-10, 10, "coast-down quadratic term f2 (positive on any real vehicle) [N/(m/s)^2]", optional=True),
     },
     "fuel": {
         "lower_heating_value_MJ_kg": F(10, 60, "fuel lower heating value [MJ/kg]"),

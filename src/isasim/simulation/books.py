@@ -8,7 +8,10 @@ indices in the loop):
   energies [J] (and fuel [kg], distance [m], engine-off time [s]); that one vector
   updates both the run totals and the open output interval, so the interval means
   (column = interval sum / interval length) integrate to the totals exactly.
-* ``TOTALS``: the flow totals plus counters and extremes (:data:`T`).
+* ``TOTALS``: the flow totals plus counters and extremes (:data:`T`), and the stopped books:
+  ``time_stopped_s`` and ``stopped_fuel_kg``, the time and the fuel of the steps whose mean
+  speed (the speed the step's distance is booked at) is below :data:`STOPPED_M_S`, booked per
+  step so that the summary's time stopped and idle fuel rate do not depend on the output interval.
 * ``STATES``: the time-series columns that are instantaneous values at the start of
   each output interval (:data:`S`).
 * ``FINAL``: the state the loop ends in (:data:`X`).
@@ -59,7 +62,9 @@ FLOWS = (
 )
 FLOW_KEYS = tuple(k for k, _ in FLOWS)
 FLOW_COLUMNS = tuple(c for _, c in FLOWS)
-TOTALS = FLOW_KEYS + ("engine_starts", "soc_min", "soc_max")
+TOTALS = FLOW_KEYS + ("engine_starts", "soc_min", "soc_max", "time_stopped_s", "stopped_fuel_kg")
+#: Below this mean speed [m/s] a step counts as stopped (the totals ``time_stopped_s``, ``stopped_fuel_kg``).
+STOPPED_M_S = 0.05
 STATES = (
     "time_s", "schedule_speed_m_s", "speed_m_s", "gear", "accelerator", "brake_pedal",
     "engine_speed_rad_s", "engine_torque_Nm", "fuel_per_cycle_mg", "boost", "turbine_speed_rad_s",

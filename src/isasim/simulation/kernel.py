@@ -17,7 +17,8 @@ Contract
 3. Energy books: each mechanical flow is torque x mid-step speed x dt, which makes the
    discrete energy balance of each rigid body exact; impacts (shift, lock-up) book the
    kinetic energy they lose.  All of a step's flows go into one vector ``f`` (indices
-   :data:`books.F`) that updates both the totals and the open output interval.
+   :data:`books.F`) that updates both the totals and the open output interval; a step whose
+   mean speed is below :data:`books.STOPPED_M_S` also adds its time and fuel to the stopped totals.
 4. Outputs: a row of :data:`books.COLUMNS` every ``record_every`` steps (the states
    at the start of the interval, or after its first step for those the step updates
    first, see docs/OUTPUT.md; the flows as means over it), the totals
@@ -48,7 +49,7 @@ from ..components.transmission import lockup_command, shift_decision, shift_impa
 from ..components.vehicle_body import (aero_force, grade_force, heave_accel, heave_step, rolling_force,
                                       standstill_clamp, static_compression)
 from ..strategies.base import Components, DecisionInputs
-from .books import F, N_COLUMNS, N_FLOW, N_STATE, S, TOTALS, T, X, FINAL
+from .books import F, N_COLUMNS, N_FLOW, N_STATE, S, STOPPED_M_S, TOTALS, T, X, FINAL
 from .schedule import advance, sample
 
 
@@ -315,6 +316,9 @@ def _loop(plant, sp, sstate, pp, cyc_t, cyc_v, cyc_grade, cfg):
         f[F.grade_work_J] = f_grade * v_mid * dt
         f[F.wheel_work_J] = f_x * v_mid * dt
         f[F.distance_m] = v_mid * dt
+        if v_mid < STOPPED_M_S:         # stopped at the step's mean speed: its time and fuel (books.TOTALS)
+            totals[T.time_stopped_s] += dt
+            totals[T.stopped_fuel_kg] += f[F.fuel_kg]
         if engine_state == eng.ENGINE_OFF:
             f[F.engine_off_time_s] = dt
 

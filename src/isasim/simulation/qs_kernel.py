@@ -32,9 +32,10 @@ Contract
    in step ``k`` (``T_e + T_ISA`` before the overrun clip: locked, below the motoring torque the
    friction brakes take the rest; open, the speed before the unfuelled crank is let run up, so
    that a generator may take what the fluid gives the crank beyond its drag there).
-5. Books: the forward loop's flow vector (:data:`books.F`), each flow its power x ``dt``; one
-   output row per step (states at its start or at its mid-point, docs/QUASI_STATIC.md) and a
-   final row (an empty interval).  The energy balance closes exactly by construction.
+5. Books: the forward loop's flow vector (:data:`books.F`), each flow its power x ``dt``, and its
+   stopped totals (a step of mean speed below :data:`books.STOPPED_M_S`); one output row per step
+   (states at its start or at its mid-point, docs/QUASI_STATIC.md) and a final row (an empty
+   interval).  The energy balance closes exactly by construction.
 """
 import hashlib
 import types
@@ -53,7 +54,7 @@ from ..components.torque_converter import (ROOT_ITERATIONS, ROOT_TOLERANCE, flui
 from ..components.transmission import lockup_command, shift_decision
 from ..components.vehicle_body import aero_force, grade_force, rolling_force
 from ..units import G_ACCEL
-from .books import F, FINAL, N_COLUMNS, N_FLOW, N_STATE, S, TOTALS, T, X
+from .books import F, FINAL, N_COLUMNS, N_FLOW, N_STATE, S, STOPPED_M_S, TOTALS, T, X
 from .kernel import _package_digest, _source_digest, equivalent_masses
 from .schedule import advance, sample
 
@@ -282,6 +283,9 @@ def _qs_loop(plant, cyc_t, cyc_v, cyc_grade, gear_in, lock_in, isa_in, cfg):
         f[F.friction_brake_J] = f_brake * v * dt
         f[F.wheel_work_J] = f_x * v * dt
         f[F.distance_m] = v * dt
+        if v < STOPPED_M_S:             # stopped at the step's mean speed: its time and fuel (books.TOTALS)
+            totals[T.time_stopped_s] += dt
+            totals[T.stopped_fuel_kg] += f[F.fuel_kg]
 
         # ---- ISA electrical side and battery (as the forward loop)
         soc_start = soc

@@ -113,5 +113,10 @@ def test_summary_idle_rates(hmmwv):
     w = hmmwv.engine.idle_speed_rad_s
     neutral = eng.fuel_flow(hmmwv.engine, w, eng.fuel_for_torque(hmmwv.engine, w, accessory_torque(hmmwv.accessories, w)))
     assert s["idle_fuel_rate_neutral_g_s"] == pytest.approx(1e3 * neutral, rel=1e-12)
+    # the fuel of the steps at rest over their time (booked per step; tests/test_idle_books.py), near the
+    # 10 Hz rows' mean at rest
+    e = res.totals
+    assert res.summary()["idle_fuel_rate_g_s"] == 1e3 * e["stopped_fuel_kg"] / e["time_stopped_s"]
     stopped = res.series["speed_m_s"] < 0.05
-    assert res.summary()["idle_fuel_rate_g_s"] == pytest.approx(1e3 * np.mean(res.series["fuel_rate_kg_s"][stopped]))
+    assert res.summary()["idle_fuel_rate_g_s"] == pytest.approx(1e3 * np.mean(res.series["fuel_rate_kg_s"][stopped]),
+                                                                rel=1e-3)

@@ -209,6 +209,32 @@ def test_a_version_1_result_without_the_final_row_still_loads(conv, tmp_path):
         {k: v for k, v in fresh.items() if k not in timing}
 
 
+def test_a_result_saved_without_the_stopped_totals_still_loads(conv, tmp_path):
+    """The stopped totals (time_stopped_s, stopped_fuel_kg) are saved and read back; a result saved by
+    an isasim before them loads, and its summary falls back to the output rows whose speed at their
+    start is below STOPPED_M_S (the old estimate, docs/OUTPUT.md)."""
+    from isasim.simulation.result import STOPPED_M_S
+    d = tmp_path / "old"
+    conv.save(d)
+    back = Result.load(d)
+    assert back.totals["time_stopped_s"] == conv.totals["time_stopped_s"] > 0.0
+    assert back.totals["stopped_fuel_kg"] == conv.totals["stopped_fuel_kg"] > 0.0
+    _edit_record(d, lambda r: [r["totals"].pop(k) for k in ("time_stopped_s", "stopped_fuel_kg")])
+    old = Result.load(d)
+    assert "time_stopped_s" not in old.totals
+    s, span = old.series, old.interval_s
+    stopped = (span > 0.0) & (s["speed_m_s"] < STOPPED_M_S)
+    summary = old.summary()
+    assert summary["time_stopped_s"] == pytest.approx(np.sum(span[stopped]), rel=1e-12)
+    assert summary["idle_fuel_rate_g_s"] == pytest.approx(
+        1e3 * np.sum(s["fuel_rate_kg_s"][stopped] * span[stopped]) / np.sum(span[stopped]), rel=1e-12)
+    fresh = conv.summary()      # the estimate is close at the default 0.1 s output interval
+    assert summary["time_stopped_s"] == pytest.approx(fresh["time_stopped_s"], rel=1e-2)
+    assert summary["idle_fuel_rate_g_s"] == pytest.approx(fresh["idle_fuel_rate_g_s"], rel=1e-2)
+    rest = [k for k in fresh if k not in ("time_stopped_s", "idle_fuel_rate_g_s", "wall_time_s")]
+    assert {k: summary[k] for k in rest} == {k: fresh[k] for k in rest}
+
+
 def test_a_run_and_its_save_leave_pandas_unimported(tmp_path):
     """Issue 12: pandas (60 MiB, 0.3 s) only where a DataFrame is built; a run saved as Parquet
     does not import it (pyarrow's ``pa.array`` would), and the saved series read back exactly."""

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..components.battery import capacitor_energy_J, stored_energy_J
+from .books import STOPPED_M_S
 from .checks import findings
 from .._jit import plain
 from .kernel import equivalent_masses
@@ -14,8 +15,6 @@ from ..units import L_PER_US_GALLON, M_PER_MILE, MPH_TO_M_S
 
 if TYPE_CHECKING:                  # (a run imports no pandas: import time, issue 12)
     import pandas as pd
-
-STOPPED_M_S = 0.05      # below this speed a sample counts as stopped (idle fuel rate, time stopped)
 
 
 def trace_errors(time_s, schedule_m_s, speed_m_s, tol_mph=2.0, window_s=1.0):
@@ -45,7 +44,7 @@ class Result:
     ``series`` maps column name (SI, unit in the name) to a 1-D array sampled at
     ``sample_dt_s``, whose last row is the state at the end of the run (``interval_s`` 0); ``totals`` holds the loop's run totals, each with its unit in its
     name (energies [J], fuel [kg], distance [m], engine-off time [s], engine starts,
-    SOC extremes); ``meta`` the run's settings.  ``fuel_correction_kg`` is a fuel
+    SOC extremes, time stopped [s] and the fuel burnt then [kg]); ``meta`` the run's settings.  ``fuel_correction_kg`` is a fuel
     correction [kg] the loop did not burn (the SAE J1711-style charge-balance correction,
     described by ``meta["charge_balance"]``); :attr:`fuel_kg` and the summary's fuel, MPG
     and fuel energy include it, the totals and the energy audit do not.  A Result is
@@ -176,7 +175,7 @@ class Result:
         rms, outside, worst = trace_errors(np.asarray(s["time_s"])[rows], np.asarray(s["schedule_speed_m_s"])[rows],
                                            np.asarray(s["speed_m_s"])[rows])
         audit = self.energy_audit()
-        stopped = rows & (np.asarray(s["speed_m_s"]) < STOPPED_M_S)
+        time_stopped, idle_rate = self._stopped(rows, span)
         out = {
             "vehicle": self.vehicle_name,
             "cycle": self.cycle_name,
@@ -199,9 +198,9 @@ class Result:
             "time_step_s": self.meta["dt_s"],
             "fuel_energy_MJ": self.fuel_energy_J / 1e6,
             "engine_work_MJ": e["engine_brake_work_J"] / 1e6,
-            "idle_fuel_rate_g_s": _mean_where(s["fuel_rate_kg_s"], stopped, span, 1e3),
+            "idle_fuel_rate_g_s": idle_rate,
             "idle_fuel_rate_neutral_g_s": self.meta.get("idle_fuel_rate_neutral_g_s"),
-            "time_stopped_s": float(np.sum(span[stopped])),
+            "time_stopped_s": time_stopped,
             "shifts": int(np.count_nonzero(np.diff(np.asarray(s["gear"])))),
         }
         if self.meta.get("hybrid"):
@@ -213,6 +212,19 @@ class Result:
         out["warnings"], out["invalid"] = findings(self, out)
         return out
 
+    def _stopped(self, rows, span) -> tuple:
+        """``(time stopped [s], idle fuel rate [g/s] or None if it never stops)``: from the loop's
+        stopped totals, booked per step (its mean speed below ``STOPPED_M_S``), so independent of
+        the output interval.  A result saved by an isasim before them (its totals have no
+        ``time_stopped_s``) falls back to the old estimate from the output rows ``rows`` (weights
+        ``span``) whose speed at their start is below ``STOPPED_M_S``: it counts a row that pulls
+        away as idle, more so the longer the output interval."""
+        e = self.totals
+        if "time_stopped_s" in e and "stopped_fuel_kg" in e:
+            t = e["time_stopped_s"]
+            return t, (1e3 * e["stopped_fuel_kg"] / t if t > 0.0 else None)
+        stopped = rows & (np.asarray(self.series["speed_m_s"]) < STOPPED_M_S)
+        return float(np.sum(span[stopped])), _mean_where(self.series["fuel_rate_kg_s"], stopped, span, 1e3)
 
     def _hybrid_summary(self) -> dict:
         e = self.totals

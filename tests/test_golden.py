@@ -39,3 +39,14 @@ def test_no_packaged_vehicle_and_schedule_warns():
     stored = json.loads(_tool().GOLDEN.read_text())
     said = {k: s["warnings"] + s["invalid"] for k, s in stored.items() if s["warnings"] or s["invalid"]}
     assert len(stored) == 42 and said == {}
+
+
+def test_both_powertrains_have_the_same_summary_keys_but_the_hybrids_own():
+    """A conventional summary lacked friction_brake_energy_kJ (a conventional truck brakes by friction alone)
+    and strategy, which broke scripts comparing trucks (a review)."""
+    import isasim
+    conv = isasim.simulate("hmmwv", "nycc")
+    c, h = conv.summary(), isasim.simulate("hmmwv-isa", "nycc").summary()
+    assert set(c) <= set(h)
+    assert c["friction_brake_energy_kJ"] == conv.totals["friction_brake_J"] / 1e3 > 0.0 and c["strategy"] == "none"
+    assert h["strategy"] == "paper"

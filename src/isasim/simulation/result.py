@@ -205,6 +205,9 @@ class Result:
             "idle_fuel_rate_neutral_g_s": self.meta.get("idle_fuel_rate_neutral_g_s"),
             "time_stopped_s": time_stopped,
             "shifts": int(np.count_nonzero(np.diff(np.asarray(s["gear"])))),
+            # (both powertrains: a conventional truck brakes by friction alone, and its strategy is "none")
+            "friction_brake_energy_kJ": e["friction_brake_J"] / 1e3,
+            "strategy": (self.meta.get("strategy") or {}).get("strategy"),
         }
         if self.meta.get("hybrid"):
             out.update(self._hybrid_summary())
@@ -235,13 +238,11 @@ class Result:
             "isa_motor_energy_kJ": e["isa_motor_work_J"] / 1e3,
             "isa_generator_energy_kJ": e["isa_generator_work_J"] / 1e3,
             "regen_energy_kJ": e["regen_work_J"] / 1e3,
-            "friction_brake_energy_kJ": e["friction_brake_J"] / 1e3,
             "engine_off_time_s": e["engine_off_time_s"],
             "engine_starts": int(round(e["engine_starts"])),
             "soc_min": e["soc_min"],
             "soc_max": e["soc_max"],
             "charge_balance": self.meta.get("charge_balance"),
-            "strategy": self.meta.get("strategy", {}).get("strategy"),
             **({"fuel_kg_uncorrected": e["fuel_kg"]} if self.fuel_correction_kg else {}),
         }
 

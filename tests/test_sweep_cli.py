@@ -13,7 +13,7 @@ from isasim.sweeps import load_sweep
 SPEC = '''[sweep]
 vehicles = ["hmmwv-isa"]
 cycles = ["{cycle}"]
-charge_balance = true
+charge_balance = "rate"
 baseline = "hmmwv"
 [grid]
 "isa.power_max_kW" = [5, 15, 30]
@@ -23,6 +23,9 @@ baseline = "hmmwv"
 
 @pytest.fixture(scope="module")
 def sweep_dir(tmp_path_factory):
+    """A small sweep with every figure: charge_balance = "rate", one method for every design (with the
+    two-run line, half of these 200 s designs fall back to the efficiency conversion, and the
+    sensitivities, from the ranked designs only, have too few to fit; tests/test_sweep.py covers it)."""
     folder = tmp_path_factory.mktemp("cli")
     nycc = isasim.load_cycle("nycc")
     keep = nycc.time_s <= 200.0
@@ -85,6 +88,7 @@ def test_heat_map_sensitivities_and_pareto_are_the_table(sweep_dir):
     # sensitivities: the plane's coefficients reproduce a plane exactly (R^2 = 1)
     fake = design.copy()
     fake["fuel_saving_pct"] = 2.0 + 0.1 * fake["isa.power_max_kW"] - 0.05 * fake["battery.modules"]
+    fake["charge_balance_method"] = "j1711-line"          # one method: every design is ranked
     effects, r2 = sensitivities(fake, ["isa.power_max_kW", "battery.modules"])
     assert effects["isa.power_max_kW"] == pytest.approx(0.1 * 25) and effects["battery.modules"] == pytest.approx(-0.75)
     assert r2 == pytest.approx(1.0)
@@ -199,3 +203,18 @@ def test_the_sweep_command_warns_of_the_runs_it_does_not_rank(tmp_path, capsys, 
     assert "charge balance j1711-line only" in out.splitlines()[0]
     assert ("isasim: warning: 2 of 6 design runs were charge-balanced by j1711-efficiency, not j1711-line: they are "
             "not ranked among the best designs") in err
+
+
+def test_the_tornado_and_pareto_use_the_ranked_runs_only():
+    """The sensitivities and the Pareto front used the designs of both charge-balance methods (the
+    fallback's 5 kW cells at 7.1-7.2 % pulled the ISA power's effect negative and sat on the front),
+    as the best designs did before (a re-review): they use the ranked runs, the front draws the others
+    apart."""
+    from isasim.plots.sweep import pareto, sensitivities
+    df = _mixed_methods()
+    effects, _ = sensitivities(df, ["isa.power_max_kW", "battery.modules"])
+    assert effects["isa.power_max_kW"] > 0.0          # 5.10 at 5 kW against 5.34-5.65 at 10 kW (was < 0)
+    df["pack_usable_energy_kWh"] = df["battery.modules"] / 10.0
+    fig = pareto(df, "pack_usable_energy_kWh")
+    assert sorted(fig.isasim_data["value"]) == [5.10, 5.34, 5.43, 5.65]
+    assert sorted(fig.isasim_data["left_out_cost"]) == [2.5, 3.5]

@@ -159,10 +159,11 @@ def _edges(centres):
 def sensitivities(df, parameters) -> tuple[dict, float]:
     """``({parameter: low-to-high effect on the metric}, R^2)`` of the least-squares plane (module doc)."""
     z, _, _ = metric(df)
-    params = varying(designs(df), parameters)
+    rows = ranked(df)[0]              # (the runs of one charge-balance method, as the best designs)
+    params = varying(rows, parameters)
     if not params:
         raise ValueError("no parameter varies among the designs that ran")
-    data = per_variant(designs(df), params + [z]).dropna()
+    data = per_variant(rows, params + [z]).dropna()
     if len(data) < len(params) + 2:
         raise ValueError(f"{len(data)} designs are too few for {len(params)} sensitivities")
     x = data[params].to_numpy(float)
@@ -209,13 +210,19 @@ def pareto_front(cost, value) -> np.ndarray:
 def pareto(df, cost: str):
     """The metric against ``cost`` (a column of :data:`COSTS`), the Pareto front joined."""
     z, label, higher = metric(df)
-    data = per_variant(designs(df), [cost, z]).dropna()
+    rows, method, left_out = ranked(df)
+    data = per_variant(rows, [cost, z]).dropna()
     if data.empty or data[cost].nunique() < 2:
         raise ValueError(f"{cost} does not vary among the designs")
     c, v = data[cost].to_numpy(float), data[z].to_numpy(float)
     front = pareto_front(c, v if higher else -v)
     fig = new_figure(7.0, 4.6)
     ax = fig.subplots()
+    if not left_out.empty:            # drawn, not on the front: their correction took the other way
+        other = per_variant(left_out, [cost, z]).dropna()
+        ax.scatter(other[cost], other[z], s=22, marker="x", color="0.35",
+                   label=f"charge balance not {method}: not on the front")
+        keep(fig, "left_out_cost", other[cost].to_numpy(float))
     ax.scatter(c, v, s=18, color="0.6", label="designs")
     ax.plot(c[front], v[front], "-o", color="tab:red", markersize=5, label="Pareto front")
     ax.set_xlabel(COSTS[cost])
@@ -236,9 +243,11 @@ CAPTIONS = {
                       "the star and the best designs leave such cells out.",
     "sweep_tornado": "Sensitivities: the change of the metric from the low to the high end of each parameter's "
                      "range, the others held, read from a least-squares plane through every design (each "
-                     "variant's mean over the schedules); R² says how much of the spread the plane explains.",
+                     "variant's mean over the schedules) whose charge balance took the way most did, as the "
+                     "best designs; R² says how much of the spread the plane explains.",
     "sweep_pareto_energy": "The metric against the usable pack energy (between the battery's SOC limits); red: "
-                           "the Pareto front, the designs no other design beats for less energy.",
+                           "the Pareto front, the designs no other design beats for less energy (among those "
+                           "whose charge balance took the way most did; crosses: the others).",
     "sweep_pareto_mass": "The metric against the added mass; red: the Pareto front.",
 }
 

@@ -218,3 +218,15 @@ def test_the_tornado_and_pareto_use_the_ranked_runs_only():
     fig = pareto(df, "pack_usable_energy_kWh")
     assert sorted(fig.isasim_data["value"]) == [5.10, 5.34, 5.43, 5.65]
     assert sorted(fig.isasim_data["left_out_cost"]) == [2.5, 3.5]
+
+
+def test_a_sweep_leaves_no_thread_behind(tmp_path):
+    """tqdm's monitor thread outlived the sweep's progress bar, and a process with another thread does
+    not fork: isasim reproduce's drawing process, or the figure tests run after a sweep, then drew in
+    turn (tests/test_figures.py's drawing-process tests failed after tests/test_sweep.py)."""
+    import threading
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[sweep]\nvehicles = ["hmmwv-isa"]\ncycles = ["nycc"]\n[grid]\n"battery.modules" = [15, 25]\n')
+    before = set(threading.enumerate())
+    isasim.sweep(spec, tmp_path / "o", engine="serial", progress=True)
+    assert [t.name for t in set(threading.enumerate()) - before] == []

@@ -50,8 +50,13 @@ class _Progress:
         self.bar = None
         if enabled and total:
             from tqdm import tqdm
-            self.bar = tqdm(total=total, unit="run", file=sys.stderr, desc=f"sweep ({engine})",
-                            dynamic_ncols=True, smoothing=0.1)
+
+            class Bar(tqdm):
+                # no monitor thread: tqdm's outlives the bar, and a process with a thread will not fork
+                # (isasim reproduce's drawing process, after a sweep in the same process, drew in turn)
+                monitor_interval = 0
+            self.bar = Bar(total=total, unit="run", file=sys.stderr, desc=f"sweep ({engine})",
+                           dynamic_ncols=True, smoothing=0.1)
             interrupts.stderr_line_open(True)
         self.failed = 0
 

@@ -351,8 +351,8 @@ def _source_file(vehicle) -> Path | None:
 
 def _counterpart_file(vehicle) -> Path | None:
     """The file of :func:`conventional_counterpart`, or None."""
-    path = Path(vehicle.source.removesuffix(MODIFIED_SUFFIX))
-    if not vehicle.is_hybrid or not path.is_file():
+    path = _source_file(vehicle)
+    if not vehicle.is_hybrid or path is None:
         return None
     base = None
     for file, doc in _extends_chain(path):
@@ -374,11 +374,10 @@ def counterpart_differences(vehicle: "Vehicle", other: "Vehicle | None" = None) 
     every key of the two merged documents that differs (``"[body] added_mass_kg"``, ``152.0``, ``None``
     where the other does not set it), in file order.  Empty where there is nothing to compare with."""
     base = _counterpart_file(vehicle) if other is None else _source_file(other)
-    mine = _source_file(vehicle)
-    if base is None or mine is None:
+    own = _source_file(vehicle)
+    if base is None or own is None:
         return []
-    mine = _read_with_extends(mine)
-    theirs = _read_with_extends(base)
+    mine, theirs = _read_with_extends(own), _read_with_extends(base)
     out = []
     for key in list(mine) + [k for k in theirs if k not in mine]:
         if key in HYBRID_SECTIONS or key in _LABEL_KEYS:

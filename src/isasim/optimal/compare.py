@@ -215,15 +215,13 @@ def optimal_comparison(hybrid, cycle, conventional=None, soc_points: int = dp_m.
         if conv is None:
             raise InputError(f"--vehicle {hyb.name}: it extends no conventional vehicle; name the one to "
                              "measure the savings against with --conventional")
-        differences = [[key, a, b] for key, a, b in counterpart_differences(hyb)]
-        reference = {"vehicle": conv.name, "how": f"the conventional vehicle {hyb.name} extends",
-                     "differences": differences,
-                     "not_hybridization": [d for d in differences if d[0] not in hybridization_keys()]}
+        how = f"the conventional vehicle {hyb.name} extends"
     else:
         conv = load_vehicle(conventional)
-        differences = [[key, a, b] for key, a, b in counterpart_differences(hyb, conv)]
-        reference = {"vehicle": conv.name, "how": "given with --conventional", "differences": differences,
-                     "not_hybridization": [d for d in differences if d[0] not in hybridization_keys()]}
+        how = "given with --conventional"
+    differences = [[key, a, b] for key, a, b in counterpart_differences(hyb, conv)]
+    reference = {"vehicle": conv.name, "how": how, "differences": differences,
+                 "not_hybridization": [d for d in differences if d[0] not in hybridization_keys()]}
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
     if conv.is_hybrid:
         raise InputError(f"--conventional {conv.name}: expected a vehicle without ISA")

@@ -119,7 +119,7 @@ def regen_window(isa, pad_s=REGEN_PAD_S):
     while braking would be drawn as "brake regeneration").
     """
     _needs_isa(isa, "Fig. 12")
-    regen_J = float(np.sum(series(isa, "regen_power_W") * isa.interval_s))
+    regen_J = isa.totals["regen_work_J"]
     if regen_J < MIN_REGEN_J:
         raise ValueError(f"{run_label(isa)}: no regenerative braking to show ({regen_J / 1e3:.2f} kJ in all, "
                          f"below {MIN_REGEN_J / 1e3:g} kJ)")

@@ -74,7 +74,7 @@ def simulate_charge_balanced(vehicle, cycle, strategy=None, tol_soc: float = 0.0
         res, reason, runs = search_balanced(veh, cycle, strategy, tol_soc, max_iter, edge_margin, **kwargs)
     if res is not None:
         return res
-    how = "given"
+    how = "the rate given"
     if rate_kg_J is None and (fitted := _rate_or_none(veh, cycle, kwargs)) is not None:
         rate_kg_J, runs = fitted["rate_kg_J"], runs + len(fitted["factors"])
         how = (f"the truck's own rate (its base hybrid at {', '.join(f'{x:g}' for x in fitted['factors'])} x the "

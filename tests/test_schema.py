@@ -136,7 +136,7 @@ def test_section_given_as_value(tmp_path):
 @pytest.mark.parametrize("line, shown", [
     ('test_mass_kg = "heavy"', 'test_mass_kg = "heavy"'),      # string for a float
     ("test_mass_kg = true", "test_mass_kg = true"),            # bool for a float
-    ("axles = 2.0", "axles = 2.0"),                            # float for an int
+    ("axles = 2.5", "axles = 2.5"),                            # a fraction for an int
     ("axles = true", "axles = true"),                          # bool for an int
     ("test_mass_kg = [1000]", "test_mass_kg = [1000]"),        # array for a float
 ])
@@ -144,6 +144,19 @@ def test_wrong_type(tmp_path, line, shown):
     key = line.split(" =")[0]
     text = VALID.replace(next(l for l in VALID.splitlines() if l.startswith(key + " ")), line)
     fails(text, tmp_path, f"[body] {shown}: expected")
+
+
+def test_a_whole_number_written_as_a_float_is_the_integer(tmp_path):
+    """TOML writes 2.0 for a float; 2.0 is a whole number: an int field reads it as 2 (it was refused
+    as "expected ..., a whole number"), with its range; a fraction, a boolean or inf is still refused."""
+    out = run(VALID.replace("axles = 2", "axles = 2.0"), tmp_path)
+    assert out["body"]["axles"] == 2 and isinstance(out["body"]["axles"], int)
+    assert run(VALID.replace("axles = 2", "axles = 5e0"), tmp_path)["body"]["axles"] == 5
+    fails(VALID.replace("axles = 2", "axles = 6.0"), tmp_path, "[body] axles = 6.0: expected number of axles, "
+          "a whole number from 1 to 5")
+    fails(VALID.replace("axles = 2", "axles = inf"), tmp_path, "[body] axles = inf: expected")
+    assert [sm.whole_number(v) for v in (20, 20.0, np.float64(3.0), np.int64(4), 20.5, True, "20", math.nan)] == \
+        [20, 20, 3, 4, None, None, None, None]
 
 
 def test_wrong_type_bool_str_and_floats(tmp_path):

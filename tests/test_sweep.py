@@ -144,8 +144,10 @@ BAD_STRATEGY_OPTIONS = [
     ('strategy = { name = "ecms", s = "high" }', "", r'spec.toml: \[sweep\] strategy.s = "high": expected a number$'),
     ('strategy = "ecms"', '[grid]\n"strategy.s" = ["a", 2]\n',                    # str and number in one column
      r'spec.toml: \[grid\] strategy.s = "a": expected a number$'),
-    ('strategy = { name = "ecms", n_levels = 41.0 }', "",
-     r'spec.toml: \[sweep\] strategy.n_levels = 41.0: expected a whole number$'),
+    ('strategy = { name = "ecms", n_levels = 41.5 }', "",
+     r'spec.toml: \[sweep\] strategy.n_levels = 41.5: expected a whole number$'),
+    ('strategy = "ecms"', '[grid]\n"strategy.n_levels" = [41, 43.5]\n',
+     r'spec.toml: \[grid\] strategy.n_levels = 43.5: expected a whole number$'),
     ('strategy = { name = "aecms", kp = true }', "", r'spec.toml: \[sweep\] strategy.kp = true: expected a number$'),
     ('strategy = "aecms"', '[grid]\n"strategy.soc_target" = [0.5, nan]\n',
      r'spec.toml: \[grid\] strategy.soc_target = nan: expected a number$'),
@@ -194,6 +196,24 @@ def test_whole_numbers_and_decimals_mix_in_a_grid(tmp_path, short_cycle):
         store.write_batch(tmp_path / "out", name, [{"case_id": name, "role": "design", "status": "ok",
                                                     "strategy.decision_rate_hz": value}], {})
     assert load_sweep(tmp_path / "out")["strategy.decision_rate_hz"].tolist() == [2.0, 10.5]
+
+
+def test_a_whole_number_written_as_a_float_is_the_integer():
+    """TOML writes 20.0 for a float: a whole-number vehicle key (battery.modules) or strategy option
+    (n_levels) given so, in [grid] or [sweep], and the spec's own counts, are that integer (they were
+    refused as "expected a whole number"), so the table's column holds ints."""
+    spec = load_spec({"sweep": {"vehicles": ["hmmwv-isa"], "cycles": ["udds"], "batch_size": 2.0,
+                                "strategy": {"name": "ecms", "n_levels": 41.0}},
+                      "grid": {"battery.modules": [15, 20.0], "strategy.n_levels": [21.0], "isa.power_max_kW": [5.0]},
+                      "sample": {"n": 2.0, "seed": 1.0, "body.test_mass_kg": [3500, 4700]}})
+    assert spec.grid["battery.modules"] == [15, 20] and all(type(v) is int for v in spec.grid["battery.modules"])
+    assert type(spec.grid["strategy.n_levels"][0]) is int and type(spec.grid["isa.power_max_kW"][0]) is float
+    assert type(spec.strategy_options["n_levels"]) is int
+    assert (spec.batch_size, spec.sample["n"], spec.sample["seed"]) == (2, 2, 1)
+    from isasim.strategies import EcmsStrategy
+    assert type(EcmsStrategy(n_levels=41.0).n_levels) is int                # in code too
+    with pytest.raises(InputError, match=r"\[sweep\] batch_size: 2.5: expected a whole number of runs"):
+        load_spec({"sweep": {"vehicles": ["hmmwv-isa"], "cycles": ["udds"], "batch_size": 2.5}})
 
 
 def test_a_sampled_whole_number_option_is_rounded():

@@ -22,7 +22,9 @@ Rules
   ignored); the closest known name is suggested.  Required keys must be present;
   missing optional keys get the field's ``default`` (returned as given).
 * Numbers must be finite; range limits are inclusive.  A TOML integer is accepted
-  where a float is expected, a boolean never is.
+  where a float is expected, a boolean never is.  A whole number (an ``"int"`` field) is an
+  integer or a float with no fractional part, read as the integer (``20.0`` is 20: TOML
+  writes a float so; ``20.5`` is refused), :func:`whole_number`.
 * A ``"table"`` value is a path to a CSV file, relative to the TOML file's folder,
   or ``package:NAME`` for a file shipped in ``isasim/data/tables/``.  The CSV may
   start with ``#`` comment lines, then has a header row, then at least two rows of
@@ -164,6 +166,19 @@ def _is_number(v: object) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def whole_number(v: object) -> int | None:
+    """``v`` as an int if it is a whole number: an integer, or a finite float with no fractional part
+    (``20.0``, as TOML writes a float, is 20); None otherwise (``20.5``, a boolean, a string).  The one
+    rule of the vehicle files' int fields, a sweep's whole-number values and the strategies' int options."""
+    if isinstance(v, (bool, np.bool_)):
+        return None
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)) and math.isfinite(v) and float(v).is_integer():
+        return int(v)
+    return None
+
+
 @functools.lru_cache(maxsize=1)
 def _package_tables() -> Path:
     """Folder of the CSV tables shipped with isasim (``isasim/data/tables``; looked up once)."""
@@ -256,11 +271,11 @@ def _parse_table(path: Path, columns: tuple[str, ...], axes: tuple[str, ...] = (
 def _check(field: Field, v: object, base_dir: Path | None) -> object:
     """Return the typed value of ``v`` for ``field`` or raise :class:`_Bad`."""
     def number(x, what=""):
-        if (not _is_number(x) or (field.kind == "int" and not isinstance(x, int))
-                or not math.isfinite(x) or (field.min is not None and x < field.min)
-                or (field.max is not None and x > field.max)):
+        n = whole_number(x) if field.kind == "int" else x
+        if (not _is_number(n) or not math.isfinite(n) or (field.min is not None and n < field.min)
+                or (field.max is not None and n > field.max)):
             raise _Bad(what + field.expected())
-        return x if field.kind == "int" else float(x)
+        return n if field.kind == "int" else float(n)
 
     kind = field.kind
     if kind in ("float", "int"):

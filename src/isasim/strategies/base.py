@@ -36,6 +36,7 @@ import numpy as np
 
 from .._jit import NO_JIT, jit
 from ..errors import InputError
+from ..schema import whole_number
 
 MODES = {0: "off", 1: "motor 50 %", 2: "motor 100 %", -1: "generator 50 %", -2: "generator 100 %",
          3: "regeneration", 4: "engine off", 5: "sustain charge", 6: "cranking",
@@ -127,12 +128,13 @@ def option_kinds(cls) -> dict[str, str]:
 def option_problem(kind, value) -> str | None:
     """``"expected ..."`` if ``value`` is not a value of an option of ``kind`` (:func:`option_kinds`), else
     None.  A boolean is never a number (TOML's ``true`` is not 1), a number is finite, and a whole
-    number is an integer (``41.0`` is not)."""
+    number is an integer or a float with no fractional part (``41.0``, read as 41: the vehicle files'
+    rule, :func:`isasim.schema.whole_number`; ``41.5`` is not)."""
     boolean = isinstance(value, (bool, np.bool_))
     if kind == "bool":
         ok = boolean
     elif kind == "int":
-        ok = isinstance(value, (int, np.integer)) and not boolean
+        ok = whole_number(value) is not None
     elif kind == "float":
         ok = isinstance(value, (int, float, np.integer, np.floating)) and not boolean and _finite(value)
     else:
@@ -149,7 +151,8 @@ def _finite(x) -> bool:
 
 def check_option_types(strategy) -> None:
     """InputError naming the first option of ``strategy`` (a dataclass) whose value is not of its kind
-    (:func:`option_problem`); None is accepted where it is the field's default."""
+    (:func:`option_problem`); None is accepted where it is the field's default.  A whole-number option
+    given as a float (``n_levels = 41.0``) is set to the int (41)."""
     defaults = {f.name: f.default for f in dataclasses.fields(strategy)}
     for name, kind in option_kinds(type(strategy)).items():
         value = getattr(strategy, name)
@@ -158,6 +161,8 @@ def check_option_types(strategy) -> None:
         problem = option_problem(kind, value)
         if problem:
             raise InputError(f"{type(strategy).__name__}: {name} = {value!r}: {problem}")
+        if kind == "int":
+            object.__setattr__(strategy, name, whole_number(value))     # (a frozen dataclass)
 
 
 class NoParams(NamedTuple):

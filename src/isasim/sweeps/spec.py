@@ -38,7 +38,7 @@ import numpy as np
 
 from ..cycles import load_cycle
 from ..errors import InputError, InputWarning
-from ..schema import _show, load_toml
+from ..schema import _show, load_toml, whole_number
 from ..simulation.quasi_static import DT_MAX_S as QS_DT_MAX_S, DT_MIN_S as QS_DT_MIN_S
 from ..simulation.simulate import DT_MAX_S, DT_MIN_S, MODELS, STRATEGY_NAMES
 from ..strategies.base import option_kinds, option_problem
@@ -118,6 +118,22 @@ def _strings(source, key, value):
     return tuple(value)
 
 
+def _typed(value, kind):
+    """``value`` of a parameter of ``kind`` (:func:`_field_kind`): a whole number given as a float
+    (``20.0``) as the int (:func:`isasim.schema.whole_number`, the vehicle files' rule), so that its
+    column holds ints; any other value as given (checked as the key's or the option's)."""
+    n = whole_number(value) if kind == "int" else None
+    return value if n is None else n
+
+
+def _count(source, where, value, lo, hi, what):
+    """A whole number of the spec (``batch_size``, ``n``, ``seed``; ``20.0`` is 20) from ``lo`` to ``hi``."""
+    n = whole_number(value)
+    if n is None or not lo <= n <= hi:
+        raise _bad(source, where, f"{value!r}: expected {what}")
+    return n
+
+
 def _flatten(table: dict, prefix="") -> dict:
     """``{"isa": {"power_max_kW": [...]}}`` (an unquoted dotted TOML key) as ``{"isa.power_max_kW": [...]}``."""
     out = {}
@@ -192,8 +208,8 @@ def load_spec(spec) -> SweepSpec:
         raise _bad(source, "[sweep] charge_balance", "\"rate\" is fitted to forward runs of the paper's base hybrid: "
                    "model = \"forward\" only")
     batch = sw.get("batch_size")
-    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= 10_000):
-        raise _bad(source, "[sweep] batch_size", f"{batch!r}: expected a whole number of runs from 1 to 10000")
+    if batch is not None:
+        batch = _count(source, "[sweep] batch_size", batch, 1, 10_000, "a whole number of runs from 1 to 10000")
     dt = sw.get("dt_s")
     lo, hi = (QS_DT_MIN_S, QS_DT_MAX_S) if model == "quasi-static" else (DT_MIN_S, DT_MAX_S)
     if dt is not None and (isinstance(dt, bool) or not isinstance(dt, (int, float)) or not lo <= dt <= hi):
@@ -208,7 +224,8 @@ def load_spec(spec) -> SweepSpec:
     if bp is not None and not (isinstance(bp, list) and all(isinstance(p, str) for p in bp)):
         raise _bad(source, "[sweep] baseline_parameters", f"{bp!r}: expected a list of key paths")
 
-    grid = _grid(source, doc.get("grid", {}))
+    grid = {path: [_typed(v, _field_kind(path, strategy)) for v in values]
+            for path, values in _grid(source, doc.get("grid", {})).items()}
     sample = _sample(source, doc.get("sample"))
     _check_strategy_parameters(source, strategy, grid, sample)
     names = list(grid) + list(sample["ranges"] if sample else ())
@@ -239,6 +256,7 @@ def _strategy_entry(source, value):
         raise _bad(source, "[sweep] strategy", f"{name!r}: expected one of {', '.join(STRATEGY_NAMES)}")
     for option, v in options.items():
         _check_option(source, "[sweep]", key, option, v)
+    options = {option: _typed(v, _field_kind(f"strategy.{option}", key)) for option, v in options.items()}
     try:
         STRATEGY_NAMES[key](**options)           # the class's own range checks (the vehicle's window: per variant)
     except InputError as exc:
@@ -304,10 +322,8 @@ def _sample(source, table):
     method, n, seed = table.pop("method", "sobol"), table.pop("n", None), table.pop("seed", 0)
     if method not in SAMPLE_METHODS:
         raise _bad(source, "[sample] method", f"{method!r}: expected one of {', '.join(SAMPLE_METHODS)}")
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_CASES:
-        raise _bad(source, "[sample] n", f"{n!r}: expected the number of design points, a whole number from 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _bad(source, "[sample] seed", f"{seed!r}: expected a whole number of at least 0")
+    n = _count(source, "[sample] n", n, 1, MAX_CASES, "the number of design points, a whole number from 1")
+    seed = _count(source, "[sample] seed", seed, 0, math.inf, "a whole number of at least 0")
     ranges = {}
     for path, rng in _flatten(table).items():
         _check_path(source, "[sample]", path)

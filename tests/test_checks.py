@@ -157,3 +157,38 @@ def test_a_nan_in_the_books_is_a_nan_audit_error_not_a_perfect_one():
         audit = broken.energy_audit()
         assert math.isnan(audit["residual_J"]) and math.isnan(audit["rel_error"]), key
     assert abs(res.energy_audit()["rel_error"]) < 1e-9
+
+
+def test_a_load_the_belt_alternator_cannot_carry_is_refused_when_the_truck_is_loaded(tmp_path, capsys):
+    """A conventional truck with a 40 kW electrical load ran: its engine stalled for 598 s of nycc, it
+    never moved, and the result was invalid (NaN in the summary).  Its belt alternator's load must
+    leave the engine its idle, stopped in gear (docs/VEHICLES.md section 7): the HMMWV's 470 N*m at
+    700 rpm less the converter's 75 N*m and the pumps' and fan's 13 N*m, through the 0.55 alternator,
+    is 15.4 kW.  So is a hybrid's whose belt alternator carries the load."""
+    path = write(tmp_path, "big.toml", 'extends = "hmmwv"\n[accessories]\nelectrical_kW = 40.0\n')
+    assert main(["run", "--vehicle", path, "--cycle", "nycc"]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: [accessories] electrical_kW = 40: more than the engine can carry through its belt alternator" in err
+    assert "expected at most 15.4 kW" in err and "Traceback" not in err
+    belt = {"isa": {"carries_electrical_load": False}, "accessories": {"electrical_kW": 40.0}, "battery": {"modules": 60}}
+    with pytest.raises(isasim.InputError, match=r"electrical_kW = 40: .* and the idle ISA .*expected at most 15.3 kW"):
+        isasim.load_vehicle("hmmwv-isa").modified(belt)
+    with pytest.raises(isasim.InputError, match=r"alternator_efficiency = 0.3; expected at most 8.4 kW"):
+        isasim.load_vehicle("hmmwv").modified({"accessories": {"alternator_efficiency": 0.3, "electrical_kW": 9.0}})
+    isasim.load_vehicle("hmmwv").modified({"accessories": {"electrical_kW": 15.4}})
+    isasim.load_vehicle("hmmwv-isa").modified({"accessories": {"electrical_kW": 18.0}})   # the pack carries it
+
+
+def test_the_belt_alternators_limit_is_where_the_engine_loses_its_idle(monkeypatch):
+    """At the limit (15.4 kW) the engine holds its idle speed stopped in gear; just above it (16 kW, the
+    check bypassed) it settles below idle, at full load (the alternator sheds load below idle), and a
+    truck so loaded misses the schedule at every drive-away (udds: 16 kW misses it by more than 2 mph,
+    17 kW drives 1.4 of its 7.45 mi, 22 kW stalls): the limit is the engine's, not a margin of isasim's."""
+    from isasim import vehicle
+    stop = isasim.Cycle("stop", np.array([0.0, 60.0]), np.array([0.0, 0.0]))
+    monkeypatch.setattr(vehicle, "_check_alternator_carries", lambda *args: None)
+    settled = {}
+    for kW in (15.4, 16.0):
+        veh = isasim.load_vehicle("hmmwv").modified({"accessories": {"electrical_kW": kW}})
+        settled[kW] = float(isasim.simulate(veh, stop).series["engine_speed_rad_s"][-1]) / veh.engine.idle_speed_rad_s
+    assert settled[15.4] == pytest.approx(1.0, abs=0.002) and settled[16.0] < 0.98, settled

@@ -508,6 +508,8 @@ def from_document(doc: dict, source: str, base_dir) -> Vehicle:
         isa, battery, initial_soc = _build_hybrid(vals, source)
         _check_pack_carries(isa, battery, engine, accessories, source)
         engine = engine._replace(inertia_kgm2=engine.inertia_kgm2 + isa.inertia_kgm2 * isa.ratio**2)
+    if not hybrid or not vals["isa"]["carries_electrical_load"]:
+        _check_alternator_carries(engine, converter, accessories, isa, source)
     return Vehicle(
         name=top["name"], description=top.get("description", ""), source=source, values=vals,
         engine=engine, torque_converter=converter, transmission=transmission, driveline=driveline,
@@ -702,6 +704,31 @@ def _check_pack_carries(isa, battery, engine, accessories, source):
             f"window's floor (SOC {battery.soc_min:g}), less than the {need / 1e3:.1f} kW the ISA needs to crank "
             f"the engine plus the {accessories.electrical_W / 1e3:g} kW electrical load; expected at least "
             f"{modules} modules")
+
+
+def _check_alternator_carries(engine, converter, accessories, isa, source):
+    """A truck whose belt alternator carries the electrical load must hold its idle with it, stopped
+    in gear: the accessories' torque at idle speed (pumps, fan, ``P_elec / (eta_alt omega_idle)``), the
+    converter's with its turbine held and an idle ISA's spin loss at most the engine's full-load torque
+    there (docs/VEHICLES.md section 7).  Above that limit the engine stalls at the first stop and the
+    truck never drives the schedule; say what the limit is."""
+    from ._jit import plain
+    from .components.accessories import accessory_torque
+    from .components.torque_converter import fluid_torques
+    w = engine.idle_speed_rad_s
+    full = float(np.interp(w, engine.speed_axis_rad_s, engine.full_load_Nm))
+    converter_Nm = float(plain(fluid_torques)(converter, w, 0.0)[0])
+    others_Nm = float(plain(accessory_torque)(accessories._replace(electrical_W=0.0), w))
+    others_Nm += 0.0 if isa is None else isa.spin_loss_Nm * isa.ratio
+    limit_W = max(full - converter_Nm - others_Nm, 0.0) * w * accessories.alternator_efficiency
+    if accessories.electrical_W > limit_W:
+        raise InputError(
+            f"{source}: [accessories] electrical_kW = {accessories.electrical_W / 1e3:g}: more than the engine can "
+            f"carry through its belt alternator: at idle ({w * 30 / np.pi:.0f} rpm), stopped in gear, its "
+            f"{full:.0f} N*m of full-load torque less the converter's {converter_Nm:.0f} N*m and the "
+            f"{others_Nm:.0f} N*m of the pumps and fan{'' if isa is None else ' and the idle ISA'} leave {limit_W / accessories.alternator_efficiency / 1e3:.1f} kW "
+            f"of shaft power, {limit_W / 1e3:.1f} kW of electrical power at alternator_efficiency = "
+            f"{accessories.alternator_efficiency:g}; expected at most {np.floor(limit_W / 100.0) / 10.0:.1f} kW")
 
 
 def list_vehicles():

@@ -70,14 +70,28 @@ def test_an_isa_too_weak_to_crank_is_refused(tmp_path, capsys):
     assert "could never restart the engine" in capsys.readouterr().err
 
 
+def test_a_pack_that_does_not_carry_the_electrical_load_need_only_crank():
+    """With [isa] carries_electrical_load = false the belt alternator carries the load, yet the pack
+    check asked 7 modules to give the 10 kW load besides cranking ("expected at least 16 modules")."""
+    veh = isasim.load_vehicle("hmmwv-isa").modified({"isa": {"carries_electrical_load": False},
+                                                     "battery": {"modules": 7}, "accessories": {"electrical_kW": 10.0}})
+    assert veh.battery.n_modules == 7
+    with pytest.raises(isasim.InputError, match=r"plus the 10 kW electrical load; expected at least 16 modules"):
+        isasim.load_vehicle("hmmwv-isa").modified({"battery": {"modules": 7}, "accessories": {"electrical_kW": 10.0}})
+
+
 def test_a_load_the_pack_cannot_carry_at_all_is_refused():
     with pytest.raises(isasim.InputError, match="plus the 100 kW electrical load; expected at least 114 modules"):
         isasim.load_vehicle("hmmwv-isa").modified({"accessories": {"electrical_kW": 100.0}})
 
 
-def test_an_engine_that_cannot_carry_its_accessories_stalls_and_is_invalid(tmp_path, capsys):
+def test_an_engine_that_cannot_carry_its_accessories_stalls_and_is_invalid(tmp_path, capsys, monkeypatch):
     """100 kW of electrical load on the belt alternator (2.5 kN*m at idle): the engine cannot idle
-    (NaN idle fuel rate), stalls, never moves."""
+    (NaN idle fuel rate), stalls, never moves.  (Such a load is refused when the vehicle is loaded,
+    test_a_load_the_belt_alternator_cannot_carry_is_refused_when_the_truck_is_loaded; bypassed here:
+    the run's own checks of a truck that cannot idle.)"""
+    from isasim import vehicle
+    monkeypatch.setattr(vehicle, "_check_alternator_carries", lambda *args: None)
     path = write(tmp_path, "mech.toml", 'extends = "hmmwv"\n[accessories]\nelectrical_kW = 100\n')
     assert main(["run", "--vehicle", path, "--cycle", "nycc"]) == EXIT_INVALID
     err = capsys.readouterr().err
@@ -170,7 +184,7 @@ def test_a_load_the_belt_alternator_cannot_carry_is_refused_when_the_truck_is_lo
     err = capsys.readouterr().err
     assert f"{path}: [accessories] electrical_kW = 40: more than the engine can carry through its belt alternator" in err
     assert "expected at most 15.4 kW" in err and "Traceback" not in err
-    belt = {"isa": {"carries_electrical_load": False}, "accessories": {"electrical_kW": 40.0}, "battery": {"modules": 60}}
+    belt = {"isa": {"carries_electrical_load": False}, "accessories": {"electrical_kW": 40.0}}
     with pytest.raises(isasim.InputError, match=r"electrical_kW = 40: .* and the idle ISA .*expected at most 15.3 kW"):
         isasim.load_vehicle("hmmwv-isa").modified(belt)
     with pytest.raises(isasim.InputError, match=r"alternator_efficiency = 0.3; expected at most 8.4 kW"):

@@ -504,11 +504,13 @@ def from_document(doc: dict, source: str, base_dir) -> Vehicle:
         fan_speed_rad_s=ac["fan_speed_rpm"] * rpm, electrical_W=ac["electrical_kW"] * 1e3,
         alternator_efficiency=ac["alternator_efficiency"], min_speed_rad_s=e["idle_speed_rpm"] * rpm)
     isa = battery = initial_soc = None
+    belt = not hybrid or not vals["isa"]["carries_electrical_load"]     # the belt alternator carries the load
     if hybrid:
         isa, battery, initial_soc = _build_hybrid(vals, source)
-        _check_pack_carries(isa, battery, engine, accessories, source)
+        _check_pack_carries(isa, battery, engine, accessories._replace(electrical_W=0.0) if belt else accessories,
+                            source)
         engine = engine._replace(inertia_kgm2=engine.inertia_kgm2 + isa.inertia_kgm2 * isa.ratio**2)
-    if not hybrid or not vals["isa"]["carries_electrical_load"]:
+    if belt:
         _check_alternator_carries(engine, converter, accessories, isa, source)
     return Vehicle(
         name=top["name"], description=top.get("description", ""), source=source, values=vals,
@@ -720,8 +722,8 @@ def _check_alternator_carries(engine, converter, accessories, isa, source):
     converter_Nm = float(plain(fluid_torques)(converter, w, 0.0)[0])
     others_Nm = float(plain(accessory_torque)(accessories._replace(electrical_W=0.0), w))
     others_Nm += 0.0 if isa is None else isa.spin_loss_Nm * isa.ratio
-    limit_W = max(full - converter_Nm - others_Nm, 0.0) * w * accessories.alternator_efficiency
-    if accessories.electrical_W > limit_W:
+    limit_W = (full - converter_Nm - others_Nm) * w * accessories.alternator_efficiency
+    if accessories.electrical_W > limit_W > 0.0:      # (<= 0: the engine cannot idle even unloaded; the run says so)
         raise InputError(
             f"{source}: [accessories] electrical_kW = {accessories.electrical_W / 1e3:g}: more than the engine can "
             f"carry through its belt alternator: at idle ({w * 30 / np.pi:.0f} rpm), stopped in gear, its "

@@ -119,6 +119,11 @@ def test_bad_strategy_option_and_spec_keys(tmp_path, short_cycle, monkeypatch):
     spec = write_spec(tmp_path, short_cycle, body='[grid]\n"strategy.decision_rate_hz" = [10, 5000]\n')
     with pytest.raises(InputError, match=r"variant 1 .*decision_rate_hz = 5000"):
         isasim.sweep(spec, engine="serial")
+    # a switch's value as written in the spec (it read "strategy.shutoff = True")
+    spec = write_spec(tmp_path, short_cycle, body='[grid]\n"strategy.shutoff" = [false]\n'
+                                                  '"strategy.decision_rate_hz" = [5000]\n')
+    with pytest.raises(InputError, match=r"variant 0 \(strategy.shutoff = false, strategy.decision_rate_hz = 5000\)"):
+        isasim.sweep(spec, engine="serial")
     spec = write_spec(tmp_path, short_cycle, body='[grid]\n"strategy.shutof" = [true]\n')
     with pytest.raises(InputError, match=r"strategy.shutof: not an option .*did you mean 'shutoff'"):
         isasim.sweep(spec, engine="serial")

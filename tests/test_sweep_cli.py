@@ -3,6 +3,7 @@
 import re
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import isasim
@@ -181,6 +182,25 @@ def test_best_designs_rank_the_runs_of_one_charge_balance_method_and_say_so():
     # a run with nothing to correct (a conventional design) is ranked with any method; one method: no note
     assert len(best_rows(_mixed_methods(["none", "j1711-efficiency"] + ["j1711-line"] * 4))) == 6
     assert unranked_note(_mixed_methods(["j1711-line"] * 6)) is None
+
+
+def test_a_switch_in_the_best_designs_reads_true_or_false_as_in_the_spec():
+    """A boolean strategy option of the grid was printed 1/0 in the best designs (report and command
+    line): a Python bool is an int to :g.  With a baseline row (no such column: an object column of
+    bools and None) and without (a bool column)."""
+    from isasim.cli import format_sweep
+    from isasim.sweeps.report import best_rows
+    df = _mixed_methods(["j1711-line"] * 6)
+    df["strategy.shutoff"] = [True, False] * 3
+    df.attrs["sweep"]["parameters"] = ["isa.power_max_kW", "strategy.shutoff"]
+    with_baseline = pd.concat([df, pd.DataFrame({"role": ["baseline"], "status": ["ok"], "sweep_cycle": ["udds"]})])
+    with_baseline.attrs = df.attrs
+    assert with_baseline["strategy.shutoff"].dtype == object and df["strategy.shutoff"].dtype == bool
+    for table in (df, with_baseline):
+        rows = best_rows(table)
+        assert rows[0][:3] == ["schedule", "isa.power_max_kW", "strategy.shutoff"]
+        assert [r[2] for r in rows[1:]] == ["true", "false", "false", "true", "false"], rows
+    assert " false " in format_sweep(df).splitlines()[3] and " 0 " not in format_sweep(df)
 
 
 def test_the_heat_maps_star_is_the_best_ranked_cell_and_the_others_keep_their_crosses():

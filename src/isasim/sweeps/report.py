@@ -10,11 +10,14 @@ import datetime as _dt
 import json
 from pathlib import Path
 
+import numpy as np
+
 from .. import __version__
 from ..io import check_outputs, staged_directory, write_files
 from ..plots.sets import figure_files, write_figures
 from ..plots.sweep import CAPTIONS, designs, metric, ranked, sweep_builders
 from ..report import _CSS, _e, _img, _table
+from ..schema import _show
 from .store import load_sweep
 
 FIGURES_DIR = "figures"
@@ -40,9 +43,17 @@ def best_rows(df, n=5) -> list[list[str]]:
             *([label] if z != "fuel_kg" else [])]]
     for _, r in top.iterrows():
         out.append([str(r["sweep_cycle"]), *([str(r["sweep_vehicle"])] if several else []),
-                    *(f"{r[p]:g}" if isinstance(r[p], (int, float)) else str(r[p]) for p in params),
+                    *(_value(r[p]) for p in params),
                     f"{r['fuel_kg']:.4f}", *([f"{r[z]:.3f}"] if z != "fuel_kg" else [])])
     return out
+
+
+def _value(v) -> str:
+    """A parameter's value as the spec writes it: ``true``/``false`` for a switch (a Python bool is an
+    int, and was printed 1/0), a number by ``:g``."""
+    if isinstance(v, (bool, np.bool_)):
+        return _show(bool(v))
+    return f"{v:g}" if isinstance(v, (int, float, np.integer, np.floating)) else str(v)
 
 
 def unranked_note(df) -> str | None:

@@ -393,7 +393,7 @@ def _variant(base, point: dict, where: str):
 
 
 def _describe(params: dict) -> str:
-    return ", ".join(f"{k} = {v!r}" for k, v in params.items()) or "no parameters"
+    return ", ".join(f"{k} = {_show(v)}" for k, v in params.items()) or "no parameters"     # (true, not True)
 
 
 def _digest(obj) -> str:

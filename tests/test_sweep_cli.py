@@ -225,6 +225,31 @@ def test_the_sweep_command_warns_of_the_runs_it_does_not_rank(tmp_path, capsys, 
             "not ranked among the best designs") in err
 
 
+def test_the_heat_maps_contours_leave_the_crossed_cells_out(monkeypatch):
+    """The contour lines were drawn through the crossed cells (their value is partly the other
+    charge-balance method's): the array contoured holds no value there, nor where no run is."""
+    from matplotlib.axes import Axes
+    from isasim.plots.sweep import heat_map
+    drawn = []
+    contour = Axes.contour
+    monkeypatch.setattr(Axes, "contour", lambda self, *args, **kw: drawn.append(args[2]) or contour(self, *args, **kw))
+    df = pd.DataFrame({"role": "design", "status": "ok", "sweep_cycle": "udds", "variant": range(9),
+                       "isa.power_max_kW": [5.0] * 3 + [10.0] * 3 + [15.0] * 3, "battery.modules": [15.0, 25.0, 35.0] * 3,
+                       "fuel_saving_pct": [5.1, 5.3, 5.6, 5.3, 5.4, 5.7, 5.5, 5.8, 6.0],
+                       "charge_balance_method": ["j1711-line"] * 2 + ["j1711-efficiency"] + ["j1711-line"] * 6})
+    fig = heat_map(df, "isa.power_max_kW", "battery.modules")
+    (z,) = drawn
+    crossed = np.zeros((3, 3), bool)
+    crossed[2, 0] = True                                                    # (rows: modules; columns: kW)
+    assert np.ma.getmaskarray(z)[crossed].all() and not np.ma.getmaskarray(z)[~crossed].any()
+    assert np.array_equal(np.ma.filled(z, np.nan)[~crossed], fig.isasim_data["udds:z"][~crossed])
+    assert np.isnan(fig.isasim_data["udds:contoured"][crossed]).all()
+    # no 2 x 2 block of cells left without a cross (the 5 kW cells at 25 and 35 modules): no contour
+    drawn.clear()
+    heat_map(_mixed_methods(), "isa.power_max_kW", "battery.modules")
+    assert drawn == []
+
+
 def test_the_tornado_and_pareto_use_the_ranked_runs_only():
     """The sensitivities and the Pareto front used the designs of both charge-balance methods (the
     fallback's 5 kW cells at 7.1-7.2 % pulled the ISA power's effect negative and sat on the front),

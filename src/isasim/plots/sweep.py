@@ -5,7 +5,8 @@ positive: less fuel), or the fuel [kg] when the spec has no baseline.  Only desi
 ran (``status == "ok"``) are drawn.
 
 * :func:`heat_map`: the metric over two parameters (a 2-D grid), one panel per schedule, the
-  mean over any other parameter at each cell, with contour lines.
+  mean over any other parameter at each cell, with contour lines (none through a crossed cell,
+  whose runs are not all ranked, or a cell with no run: masked).
 * :func:`tornado`: the sensitivity of the metric to each parameter: the coefficients of a
   least-squares plane ``z = c0 + sum_i c_i u_i`` through every design (``u_i`` the parameter
   scaled to 0 .. 1 over its swept range), so a bar is the change of the metric from the low
@@ -114,11 +115,13 @@ def heat_map(df, x: str, y: str):
         ok = panel.pivot_table(index=y, columns=x, values="_ranked", aggfunc="min").reindex_like(table)
         xs, ys, zz = table.columns.to_numpy(float), table.index.to_numpy(float), table.to_numpy(float)
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), zz, shading="flat", cmap="viridis")
-        if zz.shape[0] > 1 and zz.shape[1] > 1 and np.isfinite(zz).all() and np.ptp(zz) > 0:
-            cs = ax.contour(xs, ys, zz, colors="white", linewidths=0.8, levels=6)
+        # no contour through a crossed cell (a run not ranked) or one with no run: its value is the method's
+        contoured = np.where(ok.to_numpy(float) == 1.0, zz, np.nan)
+        if _contourable(contoured):
+            cs = ax.contour(xs, ys, np.ma.masked_invalid(contoured), colors="white", linewidths=0.8, levels=6)
             ax.clabel(cs, fontsize=7, fmt="%.2f")
         _mark_other_fit(ax, panel[panel["_ranked"] == 0.0], x, y, method)
-        score = np.where(ok.to_numpy(float) == 1.0, zz if higher else -zz, np.nan)
+        score = contoured if higher else -contoured
         best = None
         if np.isfinite(score).any():
             best = np.unravel_index(np.nanargmax(score), zz.shape)
@@ -133,6 +136,7 @@ def heat_map(df, x: str, y: str):
         keep(fig, f"{cyc}:x", xs)
         keep(fig, f"{cyc}:y", ys)
         keep(fig, f"{cyc}:z", zz)
+        keep(fig, f"{cyc}:contoured", contoured)
         keep(fig, f"{cyc}:best", [] if best is None else [xs[best[1]], ys[best[0]]])
     return fig
 
@@ -145,6 +149,14 @@ def _mark_other_fit(ax, other, x, y, method):
     if len(other):
         ax.plot(other[x].astype(float), other[y].astype(float), "x", color="white", markersize=7,
                 linestyle="none", label=f"charge balance not {method}: not ranked")
+
+
+def _contourable(z) -> bool:
+    """Whether contour lines can be drawn on ``z`` (NaN: a cell left out): some 2 x 2 block of cells
+    all given, and the values not all equal."""
+    given = np.isfinite(z)
+    blocks = given[1:, 1:] & given[:-1, 1:] & given[1:, :-1] & given[:-1, :-1]
+    return bool(blocks.any()) and np.nanmax(z) > np.nanmin(z)
 
 
 def _edges(centres):
@@ -240,7 +252,7 @@ CAPTIONS = {
                       "other parameter in each cell); the star marks the best cell; a cross marks a cell whose "
                       "charge balance took another way than most (the two-run J1711 line falls back to the "
                       "efficiency conversion): a step next to it is partly the method's, not the design's, and "
-                      "the star and the best designs leave such cells out.",
+                      "the star, the contour lines and the best designs leave such cells out.",
     "sweep_tornado": "Sensitivities: the change of the metric from the low to the high end of each parameter's "
                      "range, the others held, read from a least-squares plane through every design (each "
                      "variant's mean over the schedules) whose charge balance took the way most did, as the "

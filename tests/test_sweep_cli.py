@@ -3,6 +3,7 @@
 import re
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import isasim
@@ -183,6 +184,25 @@ def test_best_designs_rank_the_runs_of_one_charge_balance_method_and_say_so():
     assert unranked_note(_mixed_methods(["j1711-line"] * 6)) is None
 
 
+def test_a_switch_in_the_best_designs_reads_true_or_false_as_in_the_spec():
+    """A boolean strategy option of the grid was printed 1/0 in the best designs (report and command
+    line): a Python bool is an int to :g.  With a baseline row (no such column: an object column of
+    bools and None) and without (a bool column)."""
+    from isasim.cli import format_sweep
+    from isasim.sweeps.report import best_rows
+    df = _mixed_methods(["j1711-line"] * 6)
+    df["strategy.shutoff"] = [True, False] * 3
+    df.attrs["sweep"]["parameters"] = ["isa.power_max_kW", "strategy.shutoff"]
+    with_baseline = pd.concat([df, pd.DataFrame({"role": ["baseline"], "status": ["ok"], "sweep_cycle": ["udds"]})])
+    with_baseline.attrs = df.attrs
+    assert with_baseline["strategy.shutoff"].dtype == object and df["strategy.shutoff"].dtype == bool
+    for table in (df, with_baseline):
+        rows = best_rows(table)
+        assert rows[0][:3] == ["schedule", "isa.power_max_kW", "strategy.shutoff"]
+        assert [r[2] for r in rows[1:]] == ["true", "false", "false", "true", "false"], rows
+    assert " false " in format_sweep(df).splitlines()[3] and " 0 " not in format_sweep(df)
+
+
 def test_the_heat_maps_star_is_the_best_ranked_cell_and_the_others_keep_their_crosses():
     from isasim.plots.sweep import heat_map
     fig = heat_map(_mixed_methods(), "isa.power_max_kW", "battery.modules")
@@ -203,6 +223,31 @@ def test_the_sweep_command_warns_of_the_runs_it_does_not_rank(tmp_path, capsys, 
     assert "charge balance j1711-line only" in out.splitlines()[0]
     assert ("isasim: warning: 2 of 6 design runs were charge-balanced by j1711-efficiency, not j1711-line: they are "
             "not ranked among the best designs") in err
+
+
+def test_the_heat_maps_contours_leave_the_crossed_cells_out(monkeypatch):
+    """The contour lines were drawn through the crossed cells (their value is partly the other
+    charge-balance method's): the array contoured holds no value there, nor where no run is."""
+    from matplotlib.axes import Axes
+    from isasim.plots.sweep import heat_map
+    drawn = []
+    contour = Axes.contour
+    monkeypatch.setattr(Axes, "contour", lambda self, *args, **kw: drawn.append(args[2]) or contour(self, *args, **kw))
+    df = pd.DataFrame({"role": "design", "status": "ok", "sweep_cycle": "udds", "variant": range(9),
+                       "isa.power_max_kW": [5.0] * 3 + [10.0] * 3 + [15.0] * 3, "battery.modules": [15.0, 25.0, 35.0] * 3,
+                       "fuel_saving_pct": [5.1, 5.3, 5.6, 5.3, 5.4, 5.7, 5.5, 5.8, 6.0],
+                       "charge_balance_method": ["j1711-line"] * 2 + ["j1711-efficiency"] + ["j1711-line"] * 6})
+    fig = heat_map(df, "isa.power_max_kW", "battery.modules")
+    (z,) = drawn
+    crossed = np.zeros((3, 3), bool)
+    crossed[2, 0] = True                                                    # (rows: modules; columns: kW)
+    assert np.ma.getmaskarray(z)[crossed].all() and not np.ma.getmaskarray(z)[~crossed].any()
+    assert np.array_equal(np.ma.filled(z, np.nan)[~crossed], fig.isasim_data["udds:z"][~crossed])
+    assert np.isnan(fig.isasim_data["udds:contoured"][crossed]).all()
+    # no 2 x 2 block of cells left without a cross (the 5 kW cells at 25 and 35 modules): no contour
+    drawn.clear()
+    heat_map(_mixed_methods(), "isa.power_max_kW", "battery.modules")
+    assert drawn == []
 
 
 def test_the_tornado_and_pareto_use_the_ranked_runs_only():

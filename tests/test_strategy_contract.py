@@ -46,13 +46,88 @@ def test_the_minimal_strategy_runs():
     ({"params": lambda self, v: {"a": 1.0}}, "params\\(vehicle\\) must return a NamedTuple of numbers"),
     ({"initial_state": lambda self, v: np.zeros((2, 2))}, "initial_state\\(vehicle\\) must be a 1-D array"),
     ({"initial_state": lambda self, v: np.array([np.nan])}, "initial_state\\(vehicle\\) must be a 1-D array"),
-    ({"decide": decide_two_values}, "decide does not compile with the loop"),
 ])
 def test_a_broken_promise_is_named(changes, says):
-    if NO_JIT and "decide" in changes:
-        pytest.skip("plain Python cannot check the return type before running")
     with pytest.raises(isasim.InputError, match=says):
         isasim.simulate("hmmwv-isa", CYCLE, broken(**changes))
+
+
+@jit
+def decide_mode_float(sp, comp, x, state):
+    return 0.0, True, 1.7
+
+
+@jit
+def decide_engine_on_int(sp, comp, x, state):
+    return 0.0, 1, 0
+
+
+@jit
+def decide_four_values(sp, comp, x, state):
+    return 0.0, True, 0, 0
+
+
+@jit
+def decide_torque_only(sp, comp, x, state):
+    return 0.0
+
+
+F, I = r"float(64)?", r"int(64)?"          # numba's names (compiled), Python's (ISASIM_NO_JIT)
+
+
+@pytest.mark.parametrize("decide, returns", [
+    (decide_mode_float, rf"\({F}, bool, {F}\) \(mode: return an int, e.g. 1, not 1.0\)$"),
+    (decide_engine_on_int, rf"\({F}, {I}, {I}\) \(engine_on: return True or False, not 1 or 0\)$"),
+    (decide_two_values, rf"\({F}, bool\)$"),
+    (decide_four_values, rf"\({F}, bool, {I}, {I}\)$"),
+    (decide_torque_only, rf"{F}$"),
+])
+def test_a_decide_of_the_wrong_return_types_is_named(decide, returns):
+    """A review: a mode of 1.7 ran as 1 and an engine_on of 1 ran, cast in silence; a tuple of the
+    wrong length was numba's "wrong tuple length for $3378call.142".  Each is one InputError naming
+    the strategy, the contract and what decide returns, before the run (compiled) or at its first
+    decision (plain Python)."""
+    with pytest.raises(isasim.InputError, match=r"^strategy 'minimal': decide must return \(torque \[N\*m\]: a "
+                       rf"number, engine_on: a boolean, mode: a whole number\); it returns {returns}"):
+        isasim.simulate("hmmwv-isa", CYCLE, broken(decide=decide))
+
+
+@jit
+def decide_other_numbers(sp, comp, x, state):
+    return 0, np.bool_(x.soc > 0.5), np.int32(2)
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's types")
+def test_an_int_torque_a_numpy_boolean_and_an_int32_mode_keep_the_contract():
+    from isasim.components.driver import driver_pedals
+    from isasim.simulation import kernel
+    from isasim.simulation.plant import plant_of
+    plant = plant_of(isasim.load_vehicle("hmmwv-isa"))
+
+    def problem(decide):          # typed for the loop's arguments; the loop itself is not compiled
+        return kernel.decide_problem(kernel.kernel_for(decide, driver_pedals), plant, NoParams(0.0), np.zeros(1))
+    assert problem(decide_other_numbers) is None
+    assert "it returns (float64, bool, float64)" in problem(decide_mode_float)
+
+
+def test_a_plain_decide_is_checked_at_every_decision():
+    from isasim.strategies.base import ReturnError, checked_decide
+    assert checked_decide(decide_plain)(None, None, None, None) == (0.0, True, 0)
+    with pytest.raises(ReturnError, match=r"it returns \(float, bool, float\) \(mode: return an int"):
+        checked_decide(lambda sp, comp, x, state: (0.0, True, 1.0))(None, None, None, None)
+    with pytest.raises(ReturnError, match=r"it returns list$"):
+        checked_decide(lambda sp, comp, x, state: [0.0, True, 0])(None, None, None, None)
+
+
+def test_the_packaged_strategies_are_not_checked(monkeypatch):
+    """Known good: their cold compile (a tracked speed target) types no decide beforehand."""
+    from isasim.simulation import kernel
+
+    def refuse(*args):
+        raise AssertionError("a packaged strategy's decide was checked")
+    monkeypatch.setattr(kernel, "decide_problem", refuse)
+    isasim.simulate("hmmwv-isa", CYCLE)
+    isasim.simulate("hmmwv", CYCLE)
 
 
 def test_an_uncompiled_decide_is_named():

@@ -48,7 +48,7 @@ from ..components.torque_converter import engagement_impact, regen_turbine_torqu
 from ..components.transmission import lockup_command, shift_decision, shift_impact
 from ..components.vehicle_body import (aero_force, grade_force, heave_accel, heave_step, rolling_force,
                                       standstill_clamp, static_compression)
-from ..strategies.base import Components, DecisionInputs
+from ..strategies.base import Components, DecisionInputs, checked_decide, returns_problem
 from .books import F, N_COLUMNS, N_FLOW, N_STATE, S, STOPPED_M_S, TOTALS, T, X, FINAL
 from .schedule import advance, sample
 
@@ -428,12 +428,10 @@ def loop_calls(plant, pedal_fn, pp, decide, sp, sstate, cyc_t):
     """
     import numba
     from numba.core.types import boolean, float64, int64
-    from ..strategies.default import typed
     ty = numba.typeof
     pe, pi, pbat, pb, ptx = ty(plant.engine), ty(plant.isa), ty(plant.battery), ty(plant.body), ty(plant.gearbox)
     f8, b1, i8 = float64, boolean, int64
     cyc = ty(cyc_t)
-    x = ty(typed(DecisionInputs))
     return [(equivalent_masses, (pb, ty(plant.driveline), ty(plant.converter), f8)),
             (static_compression, (pb, f8)),
             (advance, (cyc, i8, f8)),
@@ -451,7 +449,7 @@ def loop_calls(plant, pedal_fn, pp, decide, sp, sstate, cyc_t):
             (crank_brake_torque, (f8,) * 4),
             (bat.decision_limits, (pbat, f8, f8, f8, b1)),
             (isa_m.crank_torque_limits, (pi, f8, f8, f8, f8, f8, b1)),
-            (decide, (ty(sp), ty(Components(plant.engine, plant.isa, plant.battery)), x, ty(sstate))),
+            (decide, decide_types(plant, sp, sstate)),
             (eng.next_state, (i8, b1, b1, f8, f8)),
             (isa_m.isa_speed, (pi, f8)),
             (isa_m.max_torque, (pi, f8)),
@@ -483,6 +481,47 @@ def loop_calls(plant, pedal_fn, pp, decide, sp, sstate, cyc_t):
             (eng.idle_governor_step, (b1, f8, f8, f8, f8, f8)),
             (record_states, (ty(np.zeros((1, 1))), i8) + (f8,) * 3 + (i8,) + (f8,) * 9 + (b1,) + (f8,) * 9 + (i8, i8)),
             (bat.terminal_voltage, (pbat, f8, f8, f8))]
+
+
+def decide_types(plant, sp, sstate) -> tuple:
+    """The types of the arguments the loop passes its decide: ``(sp, comp, x, state)``."""
+    import numba
+    from ..strategies.default import typed
+    ty = numba.typeof
+    return ty(sp), ty(Components(plant.engine, plant.isa, plant.battery)), ty(typed(DecisionInputs)), ty(sstate)
+
+
+def decide_problem(loop, plant, sp, sstate) -> str | None:
+    """What is wrong with the types the decide bound into ``loop`` returns for the arguments the
+    loop passes it (:func:`isasim.strategies.base.returns_problem`), None if nothing: numba types
+    it as the loop's compilation would, which then reuses it (no work added to a cold compile).
+    A decide that does not type raises numba's TypingError."""
+    from numba.core import types
+    bound = loop.py_func.__globals__["decide"]
+    sig = decide_types(plant, sp, sstate)
+    bound.compile(sig)
+    returned = next(s.return_type for s in bound.nopython_signatures if tuple(s.args) == sig)
+    items = [types.unliteral(t) for t in returned.types] if isinstance(returned, types.BaseTuple) else None
+    kinds = None if items is None else [
+        "bool" if isinstance(t, types.Boolean) else "int" if isinstance(t, types.Integer)
+        else "float" if isinstance(t, types.Float) else None for t in items]
+    return returns_problem(kinds, str(types.unliteral(returned)) if items is None
+                           else f"({', '.join(map(str, items))})")
+
+
+def compiled_for(loop, args) -> bool:
+    """Whether ``loop`` is compiled for the types of ``args``, in this process or in numba's disk
+    cache (by a run that checked its decide: the check is in the loop's digested sources); False
+    where that cannot be told (numba's internals changed)."""
+    import numba
+    sig = tuple(numba.typeof(a) for a in args)
+    if any(tuple(s) == sig for s in loop.signatures):
+        return True
+    try:
+        cache = loop._cache
+        return cache._index_key(sig, loop.targetctx.codegen()) in cache._cache_file._load_index()
+    except Exception:                      # noqa: BLE001 - then the decide is checked (only time is at stake)
+        return False
 
 
 _KERNELS = {}     # digest -> compiled loop
@@ -547,9 +586,14 @@ def _compiled_here(fn):
     compilation only when the kernel is new.
     """
     py = getattr(fn, "py_func", None)
-    if NO_JIT or py is None or (py.__module__ or "").split(".")[0] == "isasim":
+    if NO_JIT or py is None or own(fn):
         return fn
     return jit(py, cache=False)
+
+
+def own(fn) -> bool:
+    """Whether ``fn`` is isasim's own (a packaged strategy's decide, a pedal source): known to keep the contract."""
+    return (getattr(getattr(fn, "py_func", fn), "__module__", None) or "").split(".")[0] == "isasim"
 
 
 def kernel_for(decide_fn, pedal_fn):
@@ -570,6 +614,8 @@ def kernel_for(decide_fn, pedal_fn):
     digest = hashlib.sha1(sources.encode()).hexdigest()[:10]
     if digest not in _KERNELS:
         decide_fn, pedal_fn = _compiled_here(decide_fn), _compiled_here(pedal_fn)
+        if NO_JIT and not own(decide_fn):            # nothing types a plain decide: each decision is checked
+            decide_fn = checked_decide(decide_fn)
         pys = [getattr(fn, "py_func", fn) for fn in (decide_fn, pedal_fn)]
         module = (pys[0].__module__ or "interactive").rsplit(".", 1)[-1]
         name = f"run__{module}_{pys[0].__name__}_{pys[1].__name__}_{digest}"

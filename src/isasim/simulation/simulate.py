@@ -15,7 +15,7 @@ from .._jit import NO_JIT, load as load_kernel, plain
 from ..cycles import Cycle, check_at_rest, load_cycle
 from ..errors import InputError
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
-from ..strategies.base import bind
+from ..strategies.base import ReturnError, bind
 from ..strategies.default import decide_default, paper_part, shared as shared_decide
 from ..vehicle import Vehicle, load_vehicle
 from . import books, kernel
@@ -252,6 +252,18 @@ def _compiling_alongside(loop, decide, plant, pedal_fn, pp, sp_loop, sstate, cyc
     return compile_in_background(helper_order(calls, paper), fork_only=True)
 
 
+def _check_returns(strategy, loop, plant, sp_loop, sstate, args):
+    """InputError if the strategy's decide, typed for the arguments the loop passes it, does not return
+    (a number, a boolean, a whole number) (:func:`kernel.decide_problem`).  Not for isasim's own
+    strategies (known good: their cold compile stays as it was), nor for a loop compiled before for
+    these types (checked then), nor in plain Python (each decision is checked in the run instead)."""
+    if NO_JIT or kernel.own(strategy.decide) or kernel.compiled_for(loop, args):
+        return
+    problem = kernel.decide_problem(loop, plant, sp_loop, sstate)
+    if problem:
+        raise InputError(f"strategy '{strategy.name}': {problem}")
+
+
 def helper_order(calls, decide) -> list:
     """The order in which the cold start's helper compiles the loop's ``calls``: the calls of
     ``decide`` first, then the others from the last (:func:`_compiling_alongside`)."""
@@ -281,10 +293,13 @@ def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_so
     args = (plant, sp_loop, sstate, pedals, np.ascontiguousarray(cyc.time_s), np.ascontiguousarray(cyc.speed_m_s),
             np.ascontiguousarray(cyc.grade_rad), cfg)
     try:
+        _check_returns(strategy, loop, plant, sp_loop, sstate, args)
         with _compiling_alongside(loop, decide, plant, pedal_fn, pedals, sp_loop, sstate, args[4]):
             load_s, loaded = load_kernel(loop, args)
         start = time.perf_counter()
         out, totals, state, sstate = loop(*args)
+    except ReturnError as exc:                        # a plain decide's values (ISASIM_NO_JIT), found in the run
+        raise InputError(f"strategy '{strategy.name}': {exc}") from None
     except Exception as exc:
         if type(exc).__name__ != "TypingError":       # numba's compile error (numba is absent with NO_JIT)
             raise

@@ -21,12 +21,17 @@ Outputs: the ISA torque command [N*m] on the crankshaft (positive motor, negativ
 generator; the loop applies the ISA's lag and its torque window), whether the engine
 should run (an off engine is cranked by the ISA when asked to run), and a mode code for
 the time series (:data:`MODES`; any int).  In traction the engine then makes
-``x.driver_torque_Nm - t_isa``.
+``x.driver_torque_Nm - t_isa``.  Their types: the torque a number (float or int),
+``engine_on`` a boolean (``True``/``False``; 1 and 0 are refused), ``mode`` a whole number
+(an int; 1.7 is refused, not cast to 1).  ``simulate`` checks them before the run by typing
+``decide`` for the arguments the loop passes it (:func:`returns_problem`; with
+``ISASIM_NO_JIT`` it checks each decision's values as the run goes, :func:`checked_decide`).
 
 Units SI, torques at the crankshaft, positive driving.  The SOC window in ``x``'s power
 limits is the battery's (vehicle file); a strategy may keep a narrower one of its own.
 """
 import dataclasses
+import functools
 import inspect
 import math
 import typing
@@ -158,6 +163,54 @@ def check_option_types(strategy) -> None:
         problem = option_problem(kind, value)
         if problem:
             raise InputError(f"{type(strategy).__name__}: {name} = {value!r}: {problem}")
+
+
+#: What ``decide`` returns, item by item: its name, what it must be, the kinds that are that
+#: (:func:`value_kind`) and what to write instead.
+RETURNS = (("torque [N*m]", "a number", ("float", "int"), "torque: return a float, e.g. 0.0"),
+           ("engine_on", "a boolean", ("bool",), "engine_on: return True or False, not 1 or 0"),
+           ("mode", "a whole number", ("int",), "mode: return an int, e.g. 1, not 1.0"))
+
+
+def value_kind(value) -> str | None:
+    """``"bool"``, ``"int"`` or ``"float"``: the kind of a value ``decide`` returned (None for another)."""
+    if isinstance(value, (bool, np.bool_)):
+        return "bool"
+    if isinstance(value, (int, np.integer)):
+        return "int"
+    return "float" if isinstance(value, (float, np.floating)) else None
+
+
+def returns_problem(kinds, shown) -> str | None:
+    """What is wrong with what ``decide`` returns, None if it keeps the contract (:data:`RETURNS`).
+    ``kinds``: the kind of each item it returns (:func:`value_kind`), None if it returns no tuple;
+    ``shown``: its types as the message names them, e.g. ``"(float64, int64, float64)"``."""
+    three = kinds is not None and len(kinds) == len(RETURNS)
+    wrong = [hint for kind, (_, _, ok, hint) in zip(kinds, RETURNS) if kind not in ok] if three else []
+    if three and not wrong:
+        return None
+    expected = ", ".join(f"{name}: {what}" for name, what, _, _ in RETURNS)
+    return f"decide must return ({expected}); it returns {shown}" + (f" ({'; '.join(wrong)})" if wrong else "")
+
+
+class ReturnError(InputError):
+    """A decision whose values break the contract, found as the run goes (plain Python); the run
+    names the strategy."""
+
+
+def checked_decide(decide):
+    """``decide`` (plain Python, ``ISASIM_NO_JIT``) with each decision's values checked against the
+    contract (:func:`returns_problem`): without numba nothing types them before the run."""
+    @functools.wraps(decide)
+    def checked(sp, comp, x, state):
+        out = decide(sp, comp, x, state)
+        items = out if isinstance(out, tuple) else None
+        shown = type(out).__name__ if items is None else f"({', '.join(type(v).__name__ for v in items)})"
+        problem = returns_problem(None if items is None else [value_kind(v) for v in items], shown)
+        if problem:
+            raise ReturnError(problem)
+        return out
+    return checked
 
 
 class NoParams(NamedTuple):

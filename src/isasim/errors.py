@@ -17,3 +17,8 @@ class InputWarning(UserWarning):
     The command line prints it as ``isasim: warning: <message>`` (no file and line of isasim's
     own code); in Python it is an ordinary warning (:mod:`warnings`)."""
 
+
+
+class StepRoundingWarning(InputWarning):
+    """A period asked for (a strategy's ``decision_period_s``, the output interval ``sample_dt_s``) is
+    not a whole number of time steps: the run uses the nearest that is; the message names both."""

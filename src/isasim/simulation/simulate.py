@@ -4,6 +4,7 @@ from __future__ import annotations
 import contextlib
 import math
 import time
+import warnings
 
 import numpy as np
 
@@ -13,7 +14,7 @@ from ..components.engine import fuel_flow, fuel_for_torque
 from ..components.vehicle_body import static_compression
 from .._jit import NO_JIT, load as load_kernel, plain
 from ..cycles import Cycle, check_at_rest, load_cycle
-from ..errors import InputError
+from ..errors import InputError, StepRoundingWarning
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
 from ..strategies.base import ReturnError, bind
 from ..strategies.default import decide_default, paper_part, shared as shared_decide
@@ -61,7 +62,10 @@ def simulate(vehicle, cycle, strategy=None, dt_s: float | None = None, sample_dt
     Inputs are checked before any work (:class:`~isasim.errors.InputError`, one line): ``dt_s``
     a number from ``DT_MIN_S`` to ``DT_MAX_S``; ``sample_dt_s`` a number from ``dt_s`` to the
     schedule's duration; at most :data:`MAX_STEPS` steps and :data:`MAX_SAMPLES` output rows;
-    ``initial_soc`` inside the battery's SOC window (the vehicle file's rule).
+    ``initial_soc`` inside the battery's SOC window (the vehicle file's rule).  ``sample_dt_s`` and
+    the strategy's ``decision_period_s`` run as whole numbers of steps: one that is not is rounded
+    with a :class:`~isasim.errors.StepRoundingWarning`, an InputWarning (:func:`whole_steps`;
+    ``meta["sample_dt_s"]``, ``meta["decision_period_s"]`` the periods used).
     """
     key = model.strip().lower() if isinstance(model, str) else model
     if key not in MODELS:
@@ -184,6 +188,29 @@ def steps_in(period_s, dt_s) -> int:
     return max(1, int(round(period_s / dt_s)))
 
 
+def whole_steps(period_s, dt_s, asked, what) -> int:
+    """:func:`steps_in`, with a :class:`~isasim.errors.StepRoundingWarning` (an InputWarning) that
+    names the period ``asked`` for, the step and the period used (``what`` happens every ...) when
+    ``period_s`` is not a whole number of steps, to rounding (0.7 s at 1/300 s is 209.99999999999997 steps)."""
+    n = steps_in(period_s, dt_s)
+    if not math.isclose(period_s, n * dt_s, rel_tol=1e-9):
+        warnings.warn(StepRoundingWarning(f"{asked} is not a whole number of time steps of {dt_s:g} s: {what} "
+                                          f"every {n * dt_s:g} s ({n} step{'' if n == 1 else 's'})"))
+    return n
+
+
+def step_counts(veh, strategy, dt_s, sample_dt_s) -> tuple[int, int]:
+    """``(record_every, decide_every)``: the steps of an output interval and of a decision period
+    (:func:`whole_steps`: a warning for each that is rounded; not for a conventional truck's decision
+    period, whose decisions are constants)."""
+    record_every = whole_steps(sample_dt_s, dt_s, f"sample_dt_s = {sample_dt_s:g} s (isasim run --sample-dt)",
+                               "output")
+    period = strategy.decision_period_s
+    asked = f"strategy '{strategy.name}': decision_period_s = {period:g} s"
+    decide_every = whole_steps(period, dt_s, asked, "decisions") if veh.is_hybrid else steps_in(period, dt_s)
+    return record_every, decide_every
+
+
 def interval_lengths(n_steps, record_every, dt_s) -> np.ndarray:
     """The time series' ``interval_s`` column [s]: the length of the interval each row's flows are
     the mean of: ``record_every * dt_s`` for every row but the last two, the remainder for the last
@@ -279,8 +306,7 @@ def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_so
     soc0 = (veh.initial_soc if initial_soc is None else float(initial_soc)) if veh.is_hybrid else 0.0
     if veh.is_hybrid and not 0.0 <= soc0 <= 1.0:
         raise InputError(f"initial_soc = {soc0}: expected a fraction from 0 to 1")
-    record_every = steps_in(sample_dt_s, dt_s)
-    decide_every = steps_in(strategy.decision_period_s, dt_s)
+    record_every, decide_every = step_counts(veh, strategy, dt_s, sample_dt_s)
     duration = float(cyc.time_s[-1] - cyc.time_s[0])
     n_steps = int(round(duration / dt_s))
     w0 = veh.engine.idle_speed_rad_s

@@ -24,12 +24,14 @@ import signal
 import sys
 import tempfile
 import threading
+import warnings
 from typing import NamedTuple
 
 import numpy as np
 
 from .. import __version__, interrupts
 from ..cycles import Cycle
+from ..errors import StepRoundingWarning
 
 #: A schedule of two samples at rest: enough to compile (or load) a kernel.
 WARM_CYCLE = Cycle(name="warm-up", time_s=np.array([0.0, 2.0]), speed_m_s=np.zeros(2))
@@ -50,7 +52,8 @@ def warm_up(cases) -> None:
     Each kernel is warmed under a lock file of its own (POSIX ``flock``) and every process starts
     with another kernel (rotated by its process id): with an empty numba cache one process
     compiles a kernel and writes it to the cache while another compiles the next, then each
-    loads the rest from the cache.  With a full cache the locks cost the wait for one load."""
+    loads the rest from the cache.  With a full cache the locks cost the wait for one load.  A
+    period rounded to whole steps is not warned of: the real runs' step may differ, and say it."""
     from .simulate import simulate
     cases = list(cases)
     if not cases:
@@ -60,7 +63,9 @@ def warm_up(cases) -> None:
         kw = {} if case.model == "forward" else {"model": case.model}
         with kernel_lock(f"{_kernel_name(case)}-{case.model}-{_sources()}"):
             try:
-                simulate(case.vehicle, WARM_CYCLE, case.strategy, **kw)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", StepRoundingWarning)
+                    simulate(case.vehicle, WARM_CYCLE, case.strategy, **kw)
             except Exception:              # noqa: BLE001 - the real run reports it
                 pass
 

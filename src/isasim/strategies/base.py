@@ -95,7 +95,7 @@ class Strategy(Protocol):
     """What ``simulate(..., strategy=...)`` needs of a power-management strategy."""
 
     name: str                       # short name for summaries
-    decision_period_s: float        # how often ``decide`` is called [s]
+    decision_period_s: float        # how often ``decide`` is called [s] (whole time steps, else rounded, warned)
     decide: Callable                # compiled (isasim._jit.jit) decide(sp, comp, x, state)
 
     def params(self, vehicle) -> NamedTuple:

@@ -5,13 +5,18 @@ strategy, charge-balanced as the spec asks (``"j1711"``: two runs,
 :func:`~isasim.simulation.charge_balance.simulate_j1711`; ``"search"``: the initial-SOC
 search of :func:`~isasim.simulation.charge_balance.simulate_charge_balanced`; ``"rate"``: one
 run corrected at the rate fitted once to the base vehicle, :func:`_at_rate`).  A case that raises is a row with ``status = "failed"`` and the error; the batch goes on.
+A period rounded to whole time steps is not warned of by the runs (each worker process would say
+it once more, a spawned one in Python's format): :func:`isasim.sweeps.spec.expand` has said it,
+once, as it built the variants.
 :func:`warm_up` loads the compiled kernels once per worker process before its first batch.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, replace
 
 from ..components.battery import stored_energy_J
+from ..errors import StepRoundingWarning
 from ..simulation.ablation import correction_rate
 from ..simulation.charge_balance import correct_at_rate, simulate_charge_balanced, simulate_j1711
 from ..simulation.simulate import simulate
@@ -105,7 +110,9 @@ def run_batch(batch: Batch):
     rows, results = [], {}
     for case in batch.cases:
         try:
-            res = run_case(case, batch.cycles[case.cycle_entry])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", StepRoundingWarning)      # said by expand (the module docstring)
+                res = run_case(case, batch.cycles[case.cycle_entry])
             rows.append(case_row(case, batch.name, res))
             if batch.keep_results:
                 results[case.case_id] = res

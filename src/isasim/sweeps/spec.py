@@ -40,7 +40,8 @@ from ..cycles import load_cycle
 from ..errors import InputError, InputWarning
 from ..schema import _show, load_toml
 from ..simulation.quasi_static import DT_MAX_S as QS_DT_MAX_S, DT_MIN_S as QS_DT_MIN_S
-from ..simulation.simulate import DT_MAX_S, DT_MIN_S, MODELS, STRATEGY_NAMES
+from ..simulation.simulate import (DEFAULT_DT_S, DT_MAX_S, DT_MIN_S, MODELS, SAMPLE_DT_S, STRATEGY_NAMES,
+                                   default_strategy, step_counts)
 from ..strategies.base import option_kinds, option_problem
 from ..vehicle import HYBRID_SCHEMA, SCHEMA, conventional_counterpart, load_vehicle, source_files
 
@@ -447,6 +448,8 @@ def expand(spec: SweepSpec, progress=None) -> tuple[list[Case], dict]:
             where = f"{spec.source}: variant {variant} ({_describe(point)}) of {entry}"
             veh, options = _variant(base, point, where)
             strategy = build_strategy(spec, options, veh, where)
+            if spec.model == "forward":        # a period rounded to whole steps is said here, once (not by each run)
+                step_counts(veh, strategy or default_strategy(veh), spec.dt_s or DEFAULT_DT_S, SAMPLE_DT_S)
             bkeys = {}
             if spec.baseline is not None:
                 bparams = {p: v for p, v in point.items() if p in shared}

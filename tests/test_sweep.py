@@ -366,7 +366,25 @@ def test_pool_forks_beside_the_command_lines_ctrl_c_watcher():
         assert engines._start_method() == "fork"
 
 
-def test_dask_local_cluster_gives_the_serial_table(serial_table, spec20, tmp_path):
+@pytest.fixture
+def no_dask_thread_after():
+    """After the test, no thread of dask's left in this process: distributed starts a thread of
+    its own ("Dask-Offload") at its first use and keeps it, and a process with another thread
+    does not fork, so the drawing-process tests of test_figures.py, run after this one, found
+    their processes refused.  The idle executor is shut down and a new one, which starts its
+    thread only when used, put in its place (distributed reads ``utils._offload_executor`` at
+    each use)."""
+    yield
+    utils = sys.modules.get("distributed.utils")
+    if utils is not None and hasattr(utils, "_offload_executor"):
+        from concurrent.futures import ThreadPoolExecutor
+        utils._offload_executor.shutdown(wait=True)
+        utils._offload_executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="Dask-Offload")
+    left = [t.name for t in threading.enumerate() if t.name.startswith("Dask")]
+    assert not left, f"dask threads left: {left}"
+
+
+def test_dask_local_cluster_gives_the_serial_table(serial_table, spec20, tmp_path, no_dask_thread_after):
     pytest.importorskip("distributed")
     dask = isasim.sweep(spec20, tmp_path / "dask", dask="local", workers=2, progress=False)
     assert comparable(dask).equals(comparable(serial_table))

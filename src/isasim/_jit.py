@@ -117,21 +117,60 @@ else:
     from ._typing_memo import install as _install_typing_memo
     _install_typing_memo()       # numba's typing of operators on plain numbers, memoized (its docstring)
 
-    def jit(func=None, *, entry=False, **kwargs):
+    #: The libraries (a function's qualified name) whose function passes numba skips:
+    #: :func:`jit`'s ``function_passes=False``, the forward loops.
+    NO_FUNCTION_PASSES: set = set()
+
+    def _skip_function_passes():
+        """Let numba skip its function passes on the libraries named in :data:`NO_FUNCTION_PASSES`.
+
+        numba optimises a library twice: each function of its IR on its own as it is added (LLVM's
+        function passes at -O3, "to reduce memory usage and improve module-level optimization"),
+        then, when the library is finished, the whole module with its callees linked in (an -O0
+        inlining pass for the reference-count pruner, then the full -O3 module pipeline, which
+        runs the same function passes again on what the inliner made).  For the forward loop the
+        first is redundant: its machine code, run alone, is as fast without it (docs/MODEL.md
+        section 10, eighth part), and it is 0.6-0.9 s of the loop's own compile, which no second
+        process shares.  Results are bit for bit (no pass changes a floating-point result without
+        fast-math flags, which isasim never sets).  ``ISASIM_FUNCTION_PASSES=1`` keeps numba's way."""
+        from numba.core.codegen import CPUCodeLibrary
+        optimize = CPUCodeLibrary._optimize_functions
+        if getattr(optimize, "isasim_skips", False) or _set("ISASIM_FUNCTION_PASSES"):
+            return
+
+        def optimize_functions(self, ll_module):
+            if self.name in NO_FUNCTION_PASSES:
+                ll_module.data_layout = self._codegen._data_layout     # (what numba's does first)
+                return None
+            return optimize(self, ll_module)
+
+        optimize_functions.isasim_skips = True
+        CPUCodeLibrary._optimize_functions = optimize_functions
+
+    try:
+        _skip_function_passes()
+    except (ImportError, AttributeError):      # numba's internals changed: its own passes
+        pass
+
+    def jit(func=None, *, entry=False, function_passes=True, **kwargs):
         """numba.njit with the project's defaults (cached, no fastmath, no C wrapper).
 
         Returns a :class:`Compiled`: compiled callers call its machine code directly, and
         a call from Python goes to a second copy compiled on its first such call.
         ``entry=True`` returns a plain numba dispatcher instead, for a function that
         Python calls as an entry point (the kernels): it is compiled once, for Python.
+        ``function_passes=False`` (an entry's): numba skips its first optimisation of each
+        function's IR (:func:`_skip_function_passes`).
         """
         opts = {"cache": True, "nogil": True, "error_model": "numpy", "no_cfunc_wrapper": True}
         opts.update(kwargs)
         if func is None:
-            return lambda f: jit(f, entry=entry, **kwargs)
+            return lambda f: jit(f, entry=entry, function_passes=function_passes, **kwargs)
         if opts["cache"] and not _cacheable(func):
             opts["cache"] = False
         if entry:
+            if not function_passes:
+                NO_FUNCTION_PASSES.add(func.__qualname__)
             return numba.njit(**opts)(func)
         return Compiled(func, opts)
 

@@ -577,5 +577,5 @@ def kernel_for(decide_fn, pedal_fn):
                                                  "pedal_source": pedal_fn}, name)
         fn.__qualname__ = name
         fn.__doc__ = _loop.__doc__
-        _KERNELS[digest] = fn if NO_JIT else jit(fn, entry=True)
+        _KERNELS[digest] = fn if NO_JIT else jit(fn, entry=True, function_passes=False)
     return _KERNELS[digest]

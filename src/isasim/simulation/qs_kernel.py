@@ -370,5 +370,5 @@ def qs_kernel():
         fn = types.FunctionType(_qs_loop.__code__, _qs_loop.__globals__, name)
         fn.__qualname__ = name
         fn.__doc__ = _qs_loop.__doc__
-        _COMPILED.append(fn if NO_JIT else jit(fn, entry=True))
+        _COMPILED.append(fn if NO_JIT else jit(fn, entry=True, function_passes=False))
     return _COMPILED[0]

@@ -59,6 +59,11 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
   ``ISASIM_TYPING_MEMO=0``): the loop and its callees type about 3,800 such operations, 46
   distinct ones, at about 0.25 ms each.  Both powertrains on an empty cache, alternating with the
   previous main, 4 pairs (2026-12-23): 7.30-7.75 -> 6.70-7.48 s, fuel bit for bit.
+* The forward and quasi-static loops skip numba's function passes (``jit(...,
+  function_passes=False)``, :func:`_skip_function_passes`): the module pipeline repeats them.  0.6-1.0 s
+  of the loop's own compile, which no second process shares; both powertrains on an empty cache,
+  2 cores, alternating with the previous main, 10 pairs: a mean 0.41 s less (median 8.79 -> 8.40 s
+  in a slow hour), loops as fast, fuel bit for bit.
 """
 import functools
 import os

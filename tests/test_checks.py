@@ -91,7 +91,7 @@ def test_an_engine_that_cannot_carry_its_accessories_stalls_and_is_invalid(tmp_p
     test_a_load_the_belt_alternator_cannot_carry_is_refused_when_the_truck_is_loaded; bypassed here:
     the run's own checks of a truck that cannot idle.)"""
     from isasim import vehicle
-    monkeypatch.setattr(vehicle, "_check_alternator_carries", lambda *args: None)
+    monkeypatch.setattr(vehicle, "_check_idle_holds", lambda *args: None)
     path = write(tmp_path, "mech.toml", 'extends = "hmmwv"\n[accessories]\nelectrical_kW = 100\n')
     assert main(["run", "--vehicle", path, "--cycle", "nycc"]) == EXIT_INVALID
     err = capsys.readouterr().err
@@ -193,6 +193,17 @@ def test_a_load_the_belt_alternator_cannot_carry_is_refused_when_the_truck_is_lo
     isasim.load_vehicle("hmmwv-isa").modified({"accessories": {"electrical_kW": 18.0}})   # the pack carries it
 
 
+def test_an_engine_that_cannot_idle_even_unloaded_is_refused_when_the_truck_is_loaded():
+    """500 N*m of pump drag against the HMMWV's 470 N*m at 700 rpm: no electrical load could be carried,
+    and the engine stalls at the first stop.  Refused when loaded, the hybrid too (whose pack carries the
+    electrical load); before, the check stood aside and the run stalled (invalid)."""
+    for name, isa in (("hmmwv", ""), ("hmmwv-isa", " and the idle ISA")):
+        with pytest.raises(isasim.InputError, match=r"the engine cannot hold its idle \(700 rpm\) stopped in gear: the "
+                           r"converter's 75 N\*m and the 50\d N\*m of the pumps and fan" + isa + r" take more than its "
+                           r"470 N\*m"):
+            isasim.load_vehicle(name).modified({"accessories": {"pump_torque_Nm": 500.0}})
+
+
 def test_the_belt_alternators_limit_is_where_the_engine_loses_its_idle(monkeypatch):
     """At the limit (15.4 kW) the engine holds its idle speed stopped in gear; just above it (16 kW, the
     check bypassed) it settles below idle, at full load (the alternator sheds load below idle), and a
@@ -200,7 +211,7 @@ def test_the_belt_alternators_limit_is_where_the_engine_loses_its_idle(monkeypat
     17 kW drives 1.4 of its 7.45 mi, 22 kW stalls): the limit is the engine's, not a margin of isasim's."""
     from isasim import vehicle
     stop = isasim.Cycle("stop", np.array([0.0, 60.0]), np.array([0.0, 0.0]))
-    monkeypatch.setattr(vehicle, "_check_alternator_carries", lambda *args: None)
+    monkeypatch.setattr(vehicle, "_check_idle_holds", lambda *args: None)
     settled = {}
     for kW in (15.4, 16.0):
         veh = isasim.load_vehicle("hmmwv").modified({"accessories": {"electrical_kW": kW}})

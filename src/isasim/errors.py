@@ -18,7 +18,6 @@ class InputWarning(UserWarning):
     own code); in Python it is an ordinary warning (:mod:`warnings`)."""
 
 
-
 class StepRoundingWarning(InputWarning):
     """A period asked for (a strategy's ``decision_period_s``, the output interval ``sample_dt_s``) is
     not a whole number of time steps: the run uses the nearest that is; the message names both."""

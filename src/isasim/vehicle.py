@@ -510,8 +510,7 @@ def from_document(doc: dict, source: str, base_dir) -> Vehicle:
         _check_pack_carries(isa, battery, engine, accessories._replace(electrical_W=0.0) if belt else accessories,
                             source)
         engine = engine._replace(inertia_kgm2=engine.inertia_kgm2 + isa.inertia_kgm2 * isa.ratio**2)
-    if belt:
-        _check_alternator_carries(engine, converter, accessories, isa, source)
+    _check_idle_holds(engine, converter, accessories if belt else accessories._replace(electrical_W=0.0), isa, source)
     return Vehicle(
         name=top["name"], description=top.get("description", ""), source=source, values=vals,
         engine=engine, torque_converter=converter, transmission=transmission, driveline=driveline,
@@ -708,28 +707,36 @@ def _check_pack_carries(isa, battery, engine, accessories, source):
             f"{modules} modules")
 
 
-def _check_alternator_carries(engine, converter, accessories, isa, source):
-    """A truck whose belt alternator carries the electrical load must hold its idle with it, stopped
-    in gear: the accessories' torque at idle speed (pumps, fan, ``P_elec / (eta_alt omega_idle)``), the
+def _check_idle_holds(engine, converter, accessories, isa, source):
+    """The engine must hold its idle stopped in gear, with what it carries there: the accessories'
+    torque at idle speed (pumps, fan and, where its belt alternator carries the electrical load,
+    ``P_elec / (eta_alt omega_idle)``; ``accessories.electrical_W`` is 0 where the ISA carries it), the
     converter's with its turbine held and an idle ISA's spin loss at most the engine's full-load torque
-    there (docs/VEHICLES.md section 7).  Above that limit the engine stalls at the first stop and the
-    truck never drives the schedule; say what the limit is."""
+    there (docs/VEHICLES.md section 7).  Beyond it the engine stalls at the first stop and the truck
+    never drives the schedule; say what the limit is."""
     from ._jit import plain
     from .components.accessories import accessory_torque
     from .components.torque_converter import fluid_torques
     w = engine.idle_speed_rad_s
+    rpm = w * 30 / np.pi
     full = float(np.interp(w, engine.speed_axis_rad_s, engine.full_load_Nm))
     converter_Nm = float(plain(fluid_torques)(converter, w, 0.0)[0])
     others_Nm = float(plain(accessory_torque)(accessories._replace(electrical_W=0.0), w))
     others_Nm += 0.0 if isa is None else isa.spin_loss_Nm * isa.ratio
+    what = f"the converter's {converter_Nm:.0f} N*m and the {others_Nm:.0f} N*m of the pumps and fan" + (
+        "" if isa is None else " and the idle ISA")
+    if full <= converter_Nm + others_Nm:
+        raise InputError(
+            f"{source}: the engine cannot hold its idle ({rpm:.0f} rpm) stopped in gear: {what} take more than "
+            f"its {full:.0f} N*m of full-load torque there; expected the [accessories] torques, the converter's "
+            f"K-factor or the idle speed to leave the engine some torque")
     limit_W = (full - converter_Nm - others_Nm) * w * accessories.alternator_efficiency
-    if accessories.electrical_W > limit_W > 0.0:      # (<= 0: the engine cannot idle even unloaded; the run says so)
+    if accessories.electrical_W > limit_W:
         raise InputError(
             f"{source}: [accessories] electrical_kW = {accessories.electrical_W / 1e3:g}: more than the engine can "
-            f"carry through its belt alternator: at idle ({w * 30 / np.pi:.0f} rpm), stopped in gear, its "
-            f"{full:.0f} N*m of full-load torque less the converter's {converter_Nm:.0f} N*m and the "
-            f"{others_Nm:.0f} N*m of the pumps and fan{'' if isa is None else ' and the idle ISA'} leave {limit_W / accessories.alternator_efficiency / 1e3:.1f} kW "
-            f"of shaft power, {limit_W / 1e3:.1f} kW of electrical power at alternator_efficiency = "
+            f"carry through its belt alternator: at idle ({rpm:.0f} rpm), stopped in gear, its {full:.0f} N*m of "
+            f"full-load torque less {what} leave {limit_W / accessories.alternator_efficiency / 1e3:.1f} kW of "
+            f"shaft power, {limit_W / 1e3:.1f} kW of electrical power at alternator_efficiency = "
             f"{accessories.alternator_efficiency:g}; expected at most {np.floor(limit_W / 100.0) / 10.0:.1f} kW")
 
 

@@ -93,6 +93,21 @@ def test_a_decide_of_the_wrong_return_types_is_named(decide, returns):
 
 
 @jit
+def decide_reads_no_field(sp, comp, x, state):
+    return x.throttle, True, 0
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's typing error")
+def test_a_decide_that_does_not_compile_is_named_with_the_contract():
+    """A decide reading a field DecisionInputs has not: numba's first line, then the contract as the
+    return-type check says it (it said "(float, bool, int)")."""
+    with pytest.raises(isasim.InputError, match=r"^strategy 'minimal': its decide does not compile with the loop: .*"
+                       r"throttle.*\(decide\(sp, comp, x, state\) must return \(torque \[N\*m\]: a number, "
+                       r"engine_on: a boolean, mode: a whole number\) and read only DecisionInputs fields"):
+        isasim.simulate("hmmwv-isa", CYCLE, broken(decide=decide_reads_no_field))
+
+
+@jit
 def decide_other_numbers(sp, comp, x, state):
     return 0, np.bool_(x.soc > 0.5), np.int32(2)
 

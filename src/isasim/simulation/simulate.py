@@ -16,7 +16,7 @@ from .._jit import NO_JIT, load as load_kernel, plain
 from ..cycles import Cycle, check_at_rest, load_cycle
 from ..errors import InputError, StepRoundingWarning
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
-from ..strategies.base import ReturnError, bind
+from ..strategies.base import ReturnError, bind, expected_returns
 from ..strategies.default import decide_default, paper_part, shared as shared_decide
 from ..vehicle import Vehicle, load_vehicle
 from . import books, kernel
@@ -332,7 +332,7 @@ def run_loop(veh, cyc, strategy, pedals, pedal_fn, dt_s, sample_dt_s, initial_so
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         first = next((line for line in lines if not line.startswith("Failed in")), lines[0] if lines else "")
         raise InputError(f"strategy '{strategy.name}': its decide does not compile with the loop: {first.strip()} "
-                         "(decide(sp, comp, x, state) must return (float, bool, int) and read only "
+                         f"(decide(sp, comp, x, state) must return {expected_returns()} and read only "
                          "DecisionInputs fields; see docs/ARCHITECTURE.md)") from None
     wall = time.perf_counter() - start
 

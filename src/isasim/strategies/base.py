@@ -186,6 +186,11 @@ def value_kind(value) -> str | None:
     return "float" if isinstance(value, (float, np.floating)) else None
 
 
+def expected_returns() -> str:
+    """What ``decide`` must return, as the messages say it (:data:`RETURNS`)."""
+    return "(" + ", ".join(f"{name}: {what}" for name, what, _, _ in RETURNS) + ")"
+
+
 def returns_problem(kinds, shown) -> str | None:
     """What is wrong with what ``decide`` returns, None if it keeps the contract (:data:`RETURNS`).
     ``kinds``: the kind of each item it returns (:func:`value_kind`), None if it returns no tuple;
@@ -194,8 +199,7 @@ def returns_problem(kinds, shown) -> str | None:
     wrong = [hint for kind, (_, _, ok, hint) in zip(kinds, RETURNS) if kind not in ok] if three else []
     if three and not wrong:
         return None
-    expected = ", ".join(f"{name}: {what}" for name, what, _, _ in RETURNS)
-    return f"decide must return ({expected}); it returns {shown}" + (f" ({'; '.join(wrong)})" if wrong else "")
+    return f"decide must return {expected_returns()}; it returns {shown}" + (f" ({'; '.join(wrong)})" if wrong else "")
 
 
 class ReturnError(InputError):

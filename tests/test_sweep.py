@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import isasim
-from isasim.errors import InputError
+from isasim.errors import InputError, StepRoundingWarning
 from isasim.simulation.charge_balance import simulate_j1711
 from isasim.sweeps import comparable, engines, load_spec, load_sweep, runner
 from isasim.sweeps.spec import design_points
@@ -192,7 +192,8 @@ def test_whole_numbers_and_decimals_mix_in_a_grid(tmp_path, short_cycle):
     from isasim.sweeps.spec import expand
     spec = write_spec(tmp_path, short_cycle, body='[grid]\n"strategy.decision_rate_hz" = [2, 10.5]\n'
                                                   '"isa.power_max_kW" = [5, 7.5]\n')
-    cases, _ = expand(load_spec(spec))
+    with pytest.warns(StepRoundingWarning, match=r"decision_period_s = 0.0952381 s .* decisions every 0.1 s"):
+        cases, _ = expand(load_spec(spec))                  # (10.5 Hz is no whole number of 0.02 s steps)
     design = [c for c in cases if c.role == "design"]
     assert [c.strategy.decision_rate_hz for c in design] == [2, 2, 10.5, 10.5]
     record = {"format": store.FORMAT, "identity": "x", "batches": ["a", "b"], "parameters": ["strategy.decision_rate_hz"]}

@@ -94,6 +94,16 @@ else:
     from numba.core import types as nb_types
     from numba.extending import typeof_impl
 
+    def _wrap_once(owner, name, wrapper_of):
+        """Put ``wrapper_of(original)`` in place of ``owner.name`` (a numba method), once a process (the
+        wrapper is marked ``isasim_wrapped``)."""
+        original = getattr(owner, name)
+        if getattr(original, "isasim_wrapped", False):
+            return
+        wrapped = wrapper_of(original)
+        wrapped.isasim_wrapped = True
+        setattr(owner, name, wrapped)
+
     def _whole_cache_writes():
         """Make numba's write of a cache entry a critical section (:func:`isasim.interrupts.critical`):
         the command line's Ctrl-C exit, and the end of a compiling helper process (SIGTERM,
@@ -103,21 +113,14 @@ else:
         again), whose old machine code the next process loads."""
         from numba.core.caching import IndexDataCacheFile
         from . import interrupts
-        save = IndexDataCacheFile.save
-        if getattr(save, "isasim_whole", False):
-            return
 
-        def whole(self, key, data):
-            with interrupts.critical():
-                return save(self, key, data)
+        def wrapper_of(save):
+            def whole(self, key, data):
+                with interrupts.critical():
+                    return save(self, key, data)
+            return whole
 
-        whole.isasim_whole = True
-        IndexDataCacheFile.save = whole
-
-    try:
-        _whole_cache_writes()
-    except (ImportError, AttributeError):      # numba's internals changed: its own writes
-        pass
+        _wrap_once(IndexDataCacheFile, "save", wrapper_of)
 
     from ._typing_memo import install as _install_typing_memo
     _install_typing_memo()       # numba's typing of operators on plain numbers, memoized (its docstring)
@@ -139,23 +142,24 @@ else:
         process shares.  Results are bit for bit (no pass changes a floating-point result without
         fast-math flags, which isasim never sets).  ``ISASIM_FUNCTION_PASSES=1`` keeps numba's way."""
         from numba.core.codegen import CPUCodeLibrary
-        optimize = CPUCodeLibrary._optimize_functions
-        if getattr(optimize, "isasim_skips", False) or _set("ISASIM_FUNCTION_PASSES"):
+        if _set("ISASIM_FUNCTION_PASSES"):
             return
 
-        def optimize_functions(self, ll_module):
-            if self.name in NO_FUNCTION_PASSES:
-                ll_module.data_layout = self._codegen._data_layout     # (what numba's does first)
-                return None
-            return optimize(self, ll_module)
+        def wrapper_of(optimize):
+            def optimize_functions(self, ll_module):
+                if self.name in NO_FUNCTION_PASSES:
+                    ll_module.data_layout = self._codegen._data_layout     # (what numba's does first)
+                    return None
+                return optimize(self, ll_module)
+            return optimize_functions
 
-        optimize_functions.isasim_skips = True
-        CPUCodeLibrary._optimize_functions = optimize_functions
+        _wrap_once(CPUCodeLibrary, "_optimize_functions", wrapper_of)
 
-    try:
-        _skip_function_passes()
-    except (ImportError, AttributeError):      # numba's internals changed: its own passes
-        pass
+    for _install in (_whole_cache_writes, _skip_function_passes):
+        try:
+            _install()
+        except (ImportError, AttributeError):  # numba's internals changed: numba's own writes, passes
+            pass
 
     def jit(func=None, *, entry=False, function_passes=True, **kwargs):
         """numba.njit with the project's defaults (cached, no fastmath, no C wrapper).

@@ -93,6 +93,19 @@ def test_a_decide_of_the_wrong_return_types_is_named(decide, returns):
 
 
 @jit
+def decide_three_arguments(sp, comp, x):
+    return 0.0, True, 0
+
+
+def test_a_decide_of_another_number_of_arguments_is_named():
+    """A review: a decide without ``state`` was numba's "Signature mismatch: 4 argument types given"
+    (a TypeError, no strategy named) once the return types were checked before the run."""
+    with pytest.raises(isasim.InputError, match=r"^strategy 'minimal': decide must take four arguments, "
+                       r"decide\(sp, comp, x, state\); got decide_three_arguments\(sp, comp, x\)$"):
+        isasim.simulate("hmmwv-isa", CYCLE, broken(decide=decide_three_arguments))
+
+
+@jit
 def decide_reads_no_field(sp, comp, x, state):
     return x.throttle, True, 0
 

@@ -222,6 +222,14 @@ def checked_decide(decide):
     return checked
 
 
+def _signature(fn) -> str:
+    """``fn``'s parameters as Python writes them, ``(sp, comp, x)`` (``(...)`` where there are none to read)."""
+    try:
+        return str(inspect.signature(fn))
+    except (TypeError, ValueError):
+        return "(...)"
+
+
 class NoParams(NamedTuple):
     unused: float
 
@@ -262,6 +270,12 @@ def bind(strategy, vehicle, dt_s):
     if not NO_JIT and not hasattr(strategy.decide, "py_func"):
         raise InputError(f"strategy '{name}': decide must be compiled with isasim._jit.jit (numba), "
                          f"got {strategy.decide!r}")
+    decide = getattr(strategy.decide, "py_func", strategy.decide)
+    try:
+        inspect.signature(decide).bind(None, None, None, None)
+    except (TypeError, ValueError):
+        raise InputError(f"strategy '{name}': decide must take four arguments, decide(sp, comp, x, state); "
+                         f"got {getattr(decide, '__name__', repr(decide))}{_signature(decide)}") from None
     period = strategy.decision_period_s
     if not (isinstance(period, (int, float)) and dt_s <= period <= 3600.0):
         raise InputError(f"strategy '{name}': decision_period_s = {period!r}: expected from the time step "

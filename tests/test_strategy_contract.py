@@ -72,15 +72,24 @@ def decide_torque_only(sp, comp, x, state):
     return 0.0
 
 
+@jit
+def decide_missing_return(sp, comp, x, state):
+    if x.braking:
+        return 0.0, True, 3
+    t = 0.0  # noqa: F841 - (the return forgotten)
+
+
 F, I = r"float(64)?", r"int(64)?"          # numba's names (compiled), Python's (ISASIM_NO_JIT)
 
 
 @pytest.mark.parametrize("decide, returns", [
-    (decide_mode_float, rf"\({F}, bool, {F}\) \(mode: return an int, e.g. 1, not 1.0\)$"),
+    (decide_mode_float, rf"\({F}, bool, {F}\) \(mode: return an int, e.g. 1, not 1.0 or True\)$"),
     (decide_engine_on_int, rf"\({F}, {I}, {I}\) \(engine_on: return True or False, not 1 or 0\)$"),
     (decide_two_values, rf"\({F}, bool\)$"),
     (decide_four_values, rf"\({F}, bool, {I}, {I}\)$"),
     (decide_torque_only, rf"{F}$"),
+    (decide_missing_return, r"(\(float64, bool, int64\) or None|NoneType) \(a path that ends without a return "
+                            r"gives None: a missing return\?\)$"),
 ])
 def test_a_decide_of_the_wrong_return_types_is_named(decide, returns):
     """A review: a mode of 1.7 ran as 1 and an engine_on of 1 ran, cast in silence; a tuple of the

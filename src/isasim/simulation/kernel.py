@@ -48,7 +48,7 @@ from ..components.torque_converter import engagement_impact, regen_turbine_torqu
 from ..components.transmission import lockup_command, shift_decision, shift_impact
 from ..components.vehicle_body import (aero_force, grade_force, heave_accel, heave_step, rolling_force,
                                       standstill_clamp, static_compression)
-from ..strategies.base import Components, DecisionInputs, checked_decide, returns_problem
+from ..strategies.base import MISSING_RETURN, Components, DecisionInputs, checked_decide, returns_problem
 from .books import F, N_COLUMNS, N_FLOW, N_STATE, S, STOPPED_M_S, TOTALS, T, X, FINAL
 from .schedule import advance, sample
 
@@ -501,12 +501,18 @@ def decide_problem(loop, plant, sp, sstate) -> str | None:
     sig = decide_types(plant, sp, sstate)
     bound.compile(sig)
     returned = next(s.return_type for s in bound.nopython_signatures if tuple(s.args) == sig)
+    def shown(t):
+        items = [types.unliteral(i) for i in t.types] if isinstance(t, types.BaseTuple) else None
+        return str(types.unliteral(t)) if items is None else f"({', '.join(map(str, items))})"
+
+    if isinstance(returned, types.Optional) or returned == types.none:      # None on some path, or every one
+        return returns_problem(None, "None" if returned == types.none else f"{shown(returned.type)} or None",
+                               [MISSING_RETURN])
     items = [types.unliteral(t) for t in returned.types] if isinstance(returned, types.BaseTuple) else None
     kinds = None if items is None else [
         "bool" if isinstance(t, types.Boolean) else "int" if isinstance(t, types.Integer)
         else "float" if isinstance(t, types.Float) else None for t in items]
-    return returns_problem(kinds, str(types.unliteral(returned)) if items is None
-                           else f"({', '.join(map(str, items))})")
+    return returns_problem(kinds, shown(returned))
 
 
 def compiled_for(loop, args) -> bool:

@@ -174,7 +174,10 @@ def check_option_types(strategy) -> None:
 #: (:func:`value_kind`) and what to write instead.
 RETURNS = (("torque [N*m]", "a number", ("float", "int"), "torque: return a float, e.g. 0.0"),
            ("engine_on", "a boolean", ("bool",), "engine_on: return True or False, not 1 or 0"),
-           ("mode", "a whole number", ("int",), "mode: return an int, e.g. 1, not 1.0"))
+           ("mode", "a whole number", ("int",), "mode: return an int, e.g. 1, not 1.0 or True"))
+
+#: The hint for a decide that returns None on some path (a ``return`` forgotten at the end of a branch).
+MISSING_RETURN = "a path that ends without a return gives None: a missing return?"
 
 
 def value_kind(value) -> str | None:
@@ -191,12 +194,14 @@ def expected_returns() -> str:
     return "(" + ", ".join(f"{name}: {what}" for name, what, _, _ in RETURNS) + ")"
 
 
-def returns_problem(kinds, shown) -> str | None:
+def returns_problem(kinds, shown, hints=()) -> str | None:
     """What is wrong with what ``decide`` returns, None if it keeps the contract (:data:`RETURNS`).
     ``kinds``: the kind of each item it returns (:func:`value_kind`), None if it returns no tuple;
-    ``shown``: its types as the message names them, e.g. ``"(float64, int64, float64)"``."""
+    ``shown``: its types as the message names them, e.g. ``"(float64, int64, float64)"``; ``hints``:
+    more to say (:data:`MISSING_RETURN`)."""
     three = kinds is not None and len(kinds) == len(RETURNS)
     wrong = [hint for kind, (_, _, ok, hint) in zip(kinds, RETURNS) if kind not in ok] if three else []
+    wrong += list(hints)
     if three and not wrong:
         return None
     return f"decide must return {expected_returns()}; it returns {shown}" + (f" ({'; '.join(wrong)})" if wrong else "")
@@ -215,7 +220,8 @@ def checked_decide(decide):
         out = decide(sp, comp, x, state)
         items = out if isinstance(out, tuple) else None
         shown = type(out).__name__ if items is None else f"({', '.join(type(v).__name__ for v in items)})"
-        problem = returns_problem(None if items is None else [value_kind(v) for v in items], shown)
+        problem = returns_problem(None if items is None else [value_kind(v) for v in items], shown,
+                                  [MISSING_RETURN] if out is None else [])
         if problem:
             raise ReturnError(problem)
         return out

@@ -204,6 +204,22 @@ def test_an_engine_that_cannot_idle_even_unloaded_is_refused_when_the_truck_is_l
             isasim.load_vehicle(name).modified({"accessories": {"pump_torque_Nm": 500.0}})
 
 
+def test_the_idle_refusal_says_one_limit_and_names_the_keys_to_change():
+    """A review: pump torque 382 N*m said 'leave ... 0.5 kW of electrical power ... expected at most 0.4 kW'
+    (one figure rounded, the other floored), and the cannot-idle message named 'the converter's
+    K-factor', which is no key."""
+    import re
+    for pump in (380.0, 381.0, 382.0):
+        with pytest.raises(isasim.InputError) as err:
+            isasim.load_vehicle("hmmwv").modified({"accessories": {"pump_torque_Nm": pump}})
+        have, most = re.search(r"([\d.]+) kW of electrical power .* expected at most ([\d.]+) kW \(or less pump or "
+                               r"fan torque\)$", str(err.value)).groups()
+        assert have == most, str(err.value)
+    with pytest.raises(isasim.InputError, match=r"expected less \[accessories\] pump_torque_Nm or fan_power_kW, a "
+                       r"larger \[torque_converter\] capacity_factor_scale or another \[engine\] idle_speed_rpm$"):
+        isasim.load_vehicle("hmmwv").modified({"accessories": {"pump_torque_Nm": 500.0}})
+
+
 def test_the_belt_alternators_limit_is_where_the_engine_loses_its_idle(monkeypatch):
     """At the limit (15.4 kW) the engine holds its idle speed stopped in gear; just above it (16 kW, the
     check bypassed) it settles below idle, at full load (the alternator sheds load below idle), and a

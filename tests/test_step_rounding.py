@@ -14,7 +14,7 @@ from isasim.strategies import PaperStrategy
 
 RAMP = isasim.Cycle(name="ramp", time_s=np.arange(0.0, 31.0), speed_m_s=np.clip(np.arange(0.0, 31.0) - 5, 0, 5.0),
                     grade_rad=np.zeros(31))
-OUTPUT = ("sample_dt_s = {asked} s (isasim run --sample-dt) is not a whole number of time steps of {dt} s: "
+OUTPUT = ("sample_dt_s = {asked} s (the output interval, isasim run --sample-dt) is not a whole number of time steps of {dt} s: "
           "output every {used} s ({n} steps)")
 DECISIONS = ("strategy 'paper': decision_period_s = {asked} s is not a whole number of time steps of {dt} s: "
              "decisions every {used} s ({n} steps)")
@@ -72,3 +72,43 @@ def test_a_sweep_says_each_once_not_once_per_run_or_worker(ramp_file, tmp_path, 
     assert err.count("warning") == 2, err
     for asked, used, n in ((1 / 3, 0.34, 17), (1 / 6, 0.16, 8)):
         assert f"isasim: warning: {DECISIONS.format(asked=f'{asked:g}', dt=0.02, used=used, n=n)}\n" in err, err
+
+
+def test_a_charge_balanced_run_says_it_once_though_scipy_resets_pythons_registry(ramp_file, capsys, monkeypatch):
+    """A review: `isasim run --charge-balance` on nycc printed each warning twice: the J1711 fallback
+    imports scipy, whose import runs ``warnings.catch_warnings`` and so resets the once-a-place
+    registry the command line relied on.  The command line now says a text once itself."""
+    import warnings as w
+
+    from isasim.simulation import simulate as sim
+    real = sim.whole_steps
+
+    def and_reset(*args):                      # what an import of scipy does between two runs
+        with w.catch_warnings():
+            w.simplefilter("ignore")
+        return real(*args)
+
+    monkeypatch.setattr(sim, "whole_steps", and_reset)
+    assert main(["run", "--vehicle", "hmmwv-isa", "--cycle", str(ramp_file), "--dt", "0.03", "--charge-balance",
+                 "--json"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("isasim: warning: ") == 2, err                                # output and decisions, once each
+    assert err.count("decisions every 0.09 s (3 steps)") == 1, err
+
+
+def test_a_sweep_does_not_warn_of_the_output_interval(ramp_file, tmp_path, capfd):
+    """A review: a sweep with dt_s = 0.03 said 'sample_dt_s = 0.1 s (isasim run --sample-dt) ...',
+    an option a sweep has not; its totals do not depend on the output interval."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'[sweep]\nvehicles = ["hmmwv-isa"]\ncycles = ["{ramp_file}"]\ncharge_balance = false\n'
+                    'dt_s = 0.03\n[grid]\n"battery.modules" = [15, 30]\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress", "--serial"]) == 0
+    err = capfd.readouterr().err
+    assert "sample_dt_s" not in err and err.count("decisions every 0.09 s (3 steps)") == 1, err
+
+
+def test_python_names_the_callers_line():
+    """The warning is attributed to the line that called isasim (it named simulate.py's own)."""
+    with pytest.warns(InputWarning) as caught:
+        isasim.simulate("hmmwv", RAMP, dt_s=0.03)
+    assert caught[0].filename == __file__

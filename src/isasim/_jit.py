@@ -140,7 +140,9 @@ else:
         first is redundant: its machine code, run alone, is as fast without it (docs/MODEL.md
         section 10, eighth part), and it is 0.6-0.9 s of the loop's own compile, which no second
         process shares.  Results are bit for bit (no pass changes a floating-point result without
-        fast-math flags, which isasim never sets).  ``ISASIM_FUNCTION_PASSES=1`` keeps numba's way."""
+        fast-math flags, which isasim never sets).  ``ISASIM_FUNCTION_PASSES=1`` keeps numba's way where a
+        loop is compiled (the switch is not in numba's cache key: a cached loop is loaded as it was
+        compiled, with the same numbers either way)."""
         from numba.core.codegen import CPUCodeLibrary
         if _set("ISASIM_FUNCTION_PASSES"):
             return

@@ -14,6 +14,7 @@ bug and propagates.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import shlex
@@ -715,10 +716,15 @@ def main(argv=None) -> int:
     return code
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None):
-    """A warning about the user's input as ``isasim: warning: ...``; any other as Python shows it."""
+def _show_warning(message, category, filename, lineno, file=None, line=None, *, shown=None):
+    """A warning about the user's input as ``isasim: warning: ...``, once a command (``shown``: the
+    texts said so far; Python's own once-a-place registry is reset by any ``catch_warnings``, as
+    scipy's imports do); any other warning as Python shows it."""
     if issubclass(category, InputWarning):
-        print(f"isasim: warning: {message}", file=sys.stderr)
+        if shown is None or str(message) not in shown:
+            print(f"isasim: warning: {message}", file=sys.stderr)
+        if shown is not None:
+            shown.add(str(message))
     else:
         sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
@@ -732,7 +738,7 @@ def _dispatch(argv) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default", InputWarning)
-            warnings.showwarning = _show_warning
+            warnings.showwarning = functools.partial(_show_warning, shown=set())
             return args.func(args)
     except InputError as exc:
         print(f"isasim: error: {exc}", file=sys.stderr)

@@ -55,14 +55,13 @@ from __future__ import annotations
 import csv
 import functools
 import math
-import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, InputWarning
+from .errors import InputError, InputWarning, warn_user
 from .units import KMH_TO_M_S, M_PER_MILE, MPH_TO_M_S
 
 #: Accepted speed columns and their factor to m/s.
@@ -415,8 +414,8 @@ def _check_header(header: list[str], where: str) -> tuple[str, str | None]:
                          "column, or delete it")
     if others:
         names = [c or f"{i + 1} (no name)" for i, c in others]
-        warnings.warn(InputWarning(f"{where}: column{'s' if len(names) > 1 else ''} {', '.join(names)} "
-                                   f"ignored: isasim reads {', '.join(used)} only"), stacklevel=2)
+        warn_user(InputWarning(f"{where}: column{'s' if len(names) > 1 else ''} {', '.join(names)} "
+                                   f"ignored: isasim reads {', '.join(used)} only"))
     return speed[0], grade
 
 

@@ -21,3 +21,17 @@ class InputWarning(UserWarning):
 class StepRoundingWarning(InputWarning):
     """A period asked for (a strategy's ``decision_period_s``, the output interval ``sample_dt_s``) is
     not a whole number of time steps: the run uses the nearest that is; the message names both."""
+
+
+def warn_user(warning: Warning) -> None:
+    """Issue ``warning`` (an :class:`InputWarning`) attributed to the first caller outside isasim (the
+    user's line, where Python shows a file and line), whichever way through isasim it came."""
+    import os
+    import sys
+    import warnings
+    package = os.path.dirname(os.path.abspath(__file__)) + os.sep
+    frame, level = sys._getframe(0), 1
+    while frame.f_back is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(warning, stacklevel=level)
+

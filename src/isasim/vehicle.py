@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import functools
 import importlib.resources
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from .components.shift_schedule import (HYSTERESIS, MIN_TIME_IN_GEAR_S, generic_
                                         peak_torque_speed)
 from .components.transmission import TransmissionParams, check_hysteresis
 from .components.vehicle_body import BodyParams
-from .errors import InputError, InputWarning
+from .errors import InputError, InputWarning, warn_user
 from .formats.engine_tables import read_engine_table
 from .road_load import LB_TO_KG, body_terms, coefficients_SI
 from .schema import Field, load_toml, merge, validate
@@ -542,10 +541,10 @@ def _check_family_fuel(family, fu, source):
     (lhv_lo, lhv_hi), (rho_lo, rho_hi) = FUELS[fam.fuel]
     lhv, rho = fu["lower_heating_value_MJ_kg"], fu["density_kg_L"]
     if not (lhv_lo <= lhv <= lhv_hi and rho_lo <= rho <= rho_hi):
-        warnings.warn(InputWarning(
+        warn_user(InputWarning(
             f"{source}: [fuel] lower_heating_value_MJ_kg = {lhv:g}, density_kg_L = {rho:g}: not {fam.fuel} "
             f"({lhv_lo:g}-{lhv_hi:g} MJ/kg, {rho_lo:g}-{rho_hi:g} kg/L), the fuel of [engine] family = "
-            f"\"{family}\"'s map; its fuel flow is booked at these values (energy, litres, MPG)"), stacklevel=2)
+            f"\"{family}\"'s map; its fuel flow is booked at these values (energy, litres, MPG)"))
 
 
 def _engine_tables(e, source, fu):
@@ -728,16 +727,17 @@ def _check_idle_holds(engine, converter, accessories, isa, source):
     if full <= converter_Nm + others_Nm:
         raise InputError(
             f"{source}: the engine cannot hold its idle ({rpm:.0f} rpm) stopped in gear: {what} take more than "
-            f"its {full:.0f} N*m of full-load torque there; expected the [accessories] torques, the converter's "
-            f"K-factor or the idle speed to leave the engine some torque")
+            f"its {full:.0f} N*m of full-load torque there; expected less [accessories] pump_torque_Nm or "
+            f"fan_power_kW, a larger [torque_converter] capacity_factor_scale or another [engine] idle_speed_rpm")
     limit_W = (full - converter_Nm - others_Nm) * w * accessories.alternator_efficiency
     if accessories.electrical_W > limit_W:
+        limit_kW = np.floor(limit_W / 100.0) / 10.0           # (rounded down: the limit itself holds idle)
         raise InputError(
             f"{source}: [accessories] electrical_kW = {accessories.electrical_W / 1e3:g}: more than the engine can "
             f"carry through its belt alternator: at idle ({rpm:.0f} rpm), stopped in gear, its {full:.0f} N*m of "
             f"full-load torque less {what} leave {limit_W / accessories.alternator_efficiency / 1e3:.1f} kW of "
-            f"shaft power, {limit_W / 1e3:.1f} kW of electrical power at alternator_efficiency = "
-            f"{accessories.alternator_efficiency:g}; expected at most {np.floor(limit_W / 100.0) / 10.0:.1f} kW")
+            f"shaft power, {limit_kW:.1f} kW of electrical power at alternator_efficiency = "
+            f"{accessories.alternator_efficiency:g}; expected at most {limit_kW:.1f} kW (or less pump or fan torque)")
 
 
 def list_vehicles():

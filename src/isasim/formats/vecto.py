@@ -58,13 +58,12 @@ from __future__ import annotations
 
 import math
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..cycles import Cycle, _note_start
-from ..errors import InputError, InputWarning
+from ..errors import InputError, InputWarning, warn_user
 from ..units import KMH_TO_M_S
 from ._rows import FIELDS, build_cycle, check_rows, data_lines, empty_file, need_cells, numbers
 
@@ -135,10 +134,10 @@ def parse(text: str, label: str, name: str, accel_m_s2: float = ACCEL_M_S2,
     cells = [c.strip() for c in head.split(",")]
     ignored = [cells[i] for key, (i, _) in cols.items() if key not in used and not (key == "s" and axis == "t")]
     if ignored:
-        warnings.warn(InputWarning(
+        warn_user(InputWarning(
             f"{label}: column{'s' if len(ignored) > 1 else ''} {', '.join(ignored)} ignored: isasim reads "
             f"{', '.join(used)} only (auxiliary power such as Padd is not added to the engine's load; "
-            "docs/FORMATS.md)"), stacklevel=2)
+            "docs/FORMATS.md)"))
     index = {key: cols[key][0] for key in used}
     width = max(index.values()) + 1
     names = [c.strip() for c in head.split(",")][:width]

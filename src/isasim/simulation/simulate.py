@@ -4,7 +4,6 @@ from __future__ import annotations
 import contextlib
 import math
 import time
-import warnings
 
 import numpy as np
 
@@ -14,7 +13,7 @@ from ..components.engine import fuel_flow, fuel_for_torque
 from ..components.vehicle_body import static_compression
 from .._jit import NO_JIT, load as load_kernel, plain
 from ..cycles import Cycle, check_at_rest, load_cycle
-from ..errors import InputError, StepRoundingWarning
+from ..errors import InputError, StepRoundingWarning, warn_user
 from ..strategies import AdaptiveEcmsStrategy, EcmsStrategy, NoStrategy, PaperStrategy, RuleStrategy
 from ..strategies.base import ReturnError, bind, expected_returns
 from ..strategies.default import decide_default, paper_part, shared as shared_decide
@@ -194,17 +193,18 @@ def whole_steps(period_s, dt_s, asked, what) -> int:
     ``period_s`` is not a whole number of steps, to rounding (0.7 s at 1/300 s is 209.99999999999997 steps)."""
     n = steps_in(period_s, dt_s)
     if not math.isclose(period_s, n * dt_s, rel_tol=1e-9):
-        warnings.warn(StepRoundingWarning(f"{asked} is not a whole number of time steps of {dt_s:g} s: {what} "
+        warn_user(StepRoundingWarning(f"{asked} is not a whole number of time steps of {dt_s:g} s: {what} "
                                           f"every {n * dt_s:g} s ({n} step{'' if n == 1 else 's'})"))
     return n
 
 
-def step_counts(veh, strategy, dt_s, sample_dt_s) -> tuple[int, int]:
+def step_counts(veh, strategy, dt_s, sample_dt_s) -> tuple[int | None, int]:
     """``(record_every, decide_every)``: the steps of an output interval and of a decision period
     (:func:`whole_steps`: a warning for each that is rounded; not for a conventional truck's decision
-    period, whose decisions are constants)."""
-    record_every = whole_steps(sample_dt_s, dt_s, f"sample_dt_s = {sample_dt_s:g} s (isasim run --sample-dt)",
-                               "output")
+    period, whose decisions are constants).  ``sample_dt_s`` None: no output interval (a sweep's
+    variant, whose totals do not depend on it; ``record_every`` None)."""
+    record_every = None if sample_dt_s is None else whole_steps(
+        sample_dt_s, dt_s, f"sample_dt_s = {sample_dt_s:g} s (the output interval, isasim run --sample-dt)", "output")
     period = strategy.decision_period_s
     asked = f"strategy '{strategy.name}': decision_period_s = {period:g} s"
     decide_every = whole_steps(period, dt_s, asked, "decisions") if veh.is_hybrid else steps_in(period, dt_s)

@@ -131,12 +131,11 @@ def load(directory, vehicle=None):
                          f"to read it with, {veh.name}, is {kind[veh.is_hybrid]}: expected one of the same kind "
                          "(or none: the run's own)")
     if vehicle is not None and veh.name != record["vehicle_name"]:
-        import warnings
-        from ..errors import InputWarning
-        warnings.warn(InputWarning(
+        from ..errors import InputWarning, warn_user
+        warn_user(InputWarning(
             f"{path}: the run is of {record['vehicle_name']}, read with the vehicle {veh.name}: its figures' maps "
             "and limits, and its energy audit's vehicle terms, are that vehicle's (give the run's own vehicle file, "
-            "moved, to keep them the run's)"), stacklevel=3)
+            "moved, to keep them the run's)"))
     return Result(vehicle_name=record["vehicle_name"], cycle_name=record["cycle_name"], series=series,
                   **{key: record[key] for key in _DICTS}, vehicle=veh, fuel_correction_kg=float(correction))
 

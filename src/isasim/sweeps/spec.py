@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 
 from ..cycles import load_cycle
-from ..errors import InputError, InputWarning
+from ..errors import InputError, InputWarning, warn_user
 from ..schema import _show, load_toml, whole_number
 from ..simulation.quasi_static import DT_MAX_S as QS_DT_MAX_S, DT_MIN_S as QS_DT_MIN_S
-from ..simulation.simulate import (DEFAULT_DT_S, DT_MAX_S, DT_MIN_S, MODELS, SAMPLE_DT_S, STRATEGY_NAMES,
-                                   default_strategy, step_counts)
+from ..simulation.simulate import (DEFAULT_DT_S, DT_MAX_S, DT_MIN_S, MODELS, STRATEGY_NAMES, default_strategy,
+                                   step_counts)
 from ..strategies.base import option_kinds, option_problem
 from ..vehicle import HYBRID_SCHEMA, SCHEMA, conventional_counterpart, load_vehicle, source_files
 
@@ -454,7 +454,7 @@ def expand(spec: SweepSpec, progress=None) -> tuple[list[Case], dict]:
         if spec.baseline is not None:
             _check_baseline(spec, entry, base, baselines["vehicle"])
             if base.is_hybrid and spec.charge_balance == "none":
-                warnings.warn(InputWarning(
+                warn_user(InputWarning(
                     f"{spec.source}: [sweep] charge_balance = false: the fuel saving of {entry} against "
                     f"{spec.baseline} includes the energy its pack gains or loses over the schedule (unpriced); "
                     "charge_balance = \"rate\" or true corrects it to zero (docs/SWEEPS.md section 3)"))
@@ -465,7 +465,7 @@ def expand(spec: SweepSpec, progress=None) -> tuple[list[Case], dict]:
             veh, options = _variant(base, point, where)
             strategy = build_strategy(spec, options, veh, where)
             if spec.model == "forward":        # a period rounded to whole steps is said here, once (not by each run)
-                step_counts(veh, strategy or default_strategy(veh), spec.dt_s or DEFAULT_DT_S, SAMPLE_DT_S)
+                step_counts(veh, strategy or default_strategy(veh), spec.dt_s or DEFAULT_DT_S, None)
             bkeys = {}
             if spec.baseline is not None:
                 bparams = {p: v for p, v in point.items() if p in shared}

@@ -275,3 +275,106 @@ def test_a_sweep_leaves_no_thread_behind(tmp_path):
     before = set(threading.enumerate())
     isasim.sweep(spec, tmp_path / "o", engine="serial", progress=True)
     assert [t.name for t in set(threading.enumerate()) - before] == []
+
+
+def _with_switch(saving, methods=None):
+    """The reviewer's grid in small: ISA 5 / 10 kW x 15 / 25 / 35 modules x strategy.shutoff true / false
+    (12 variants on udds), a saving of ``saving(kW, modules, shutoff)`` and a baseline row without the
+    switch (so the column is an object column of bools and None, as a sweep's table has it)."""
+    grid = [(p, m, s) for p in (5.0, 10.0) for m in (15.0, 25.0, 35.0) for s in (True, False)]
+    df = pd.DataFrame({"role": "design", "status": "ok", "sweep_cycle": "udds", "sweep_vehicle": "hmmwv-isa",
+                       "variant": range(12), "isa.power_max_kW": [g[0] for g in grid],
+                       "battery.modules": [g[1] for g in grid], "strategy.shutoff": [g[2] for g in grid],
+                       "fuel_kg": 2.4, "fuel_saving_pct": [saving(*g) for g in grid],
+                       "charge_balance_method": methods or ["j1711-efficiency"] * 12})
+    df = pd.concat([pd.DataFrame({"role": ["baseline"], "status": ["ok"], "sweep_cycle": ["udds"], "variant": [-1]}),
+                    df], ignore_index=True)
+    df.attrs["sweep"] = {"parameters": ["isa.power_max_kW", "battery.modules", "strategy.shutoff"], "batches_total": 1}
+    return df
+
+
+@pytest.mark.parametrize("step", [10.0, -3.0])
+def test_the_tornado_takes_a_switch_as_a_two_level_parameter(step):
+    """The tornado left out strategy.shutoff (a bool, not a number), the largest effect by far, and showed
+    R^2 = 0.00 with no word of it: a switch is now a two-level parameter (u = 0 for false, 1 for true),
+    its bar the change from false to true, the same sign as a number's (positive: more saving)."""
+    from isasim.plots.sweep import sweep_builders, tornado
+    df = _with_switch(lambda p, m, s: 1.0 + 0.1 * p - 0.02 * m + step * s)
+    assert df["strategy.shutoff"].dtype == object
+    parameters = df.attrs["sweep"]["parameters"]
+    effects, r2 = sensitivities(df, parameters)
+    assert effects == pytest.approx({"isa.power_max_kW": 0.5, "battery.modules": -0.4, "strategy.shutoff": step})
+    assert r2 == pytest.approx(1.0)
+    fig = tornado(df, parameters)
+    labels = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+    assert labels[-1] == "strategy.shutoff (false -> true)"                 # largest, drawn at the top
+    assert fig.isasim_data["effects"][-1] == pytest.approx(step) and list(fig.isasim_data["switch"]) == [0, 0, 1]
+    assert fig.texts == []                                                  # nothing left out: no note
+    # a sweep whose only parameter is a switch has a tornado
+    only = df.drop(columns=["isa.power_max_kW", "battery.modules"])
+    assert [stem for stem, _ in sweep_builders(only, ["strategy.shutoff"])] == ["sweep_tornado"]
+
+
+def test_the_tornado_names_a_parameter_it_leaves_out_and_why():
+    """A parameter that is neither a number nor a switch has no place on the plane: the figure says so
+    under the bars (it was left out silently), and so is one with one value among the ranked designs."""
+    from isasim.plots.sweep import tornado
+    df = _with_switch(lambda p, m, s: 1.0 + 0.1 * p + 2.0 * s)
+    df["engine.map"] = ["a", "b"] * 6 + [None]
+    fig = tornado(df, df.attrs["sweep"]["parameters"] + ["engine.map"])
+    (note,) = [t.get_text() for t in fig.texts]
+    assert note.replace("\n", " ") == ("left out of the plane: engine.map (neither a number nor a switch: no axis of "
+                                       "the plane)")
+    # the ranked runs (j1711-line, most of them) all have shutoff on: one value there
+    df["charge_balance_method"] = ["j1711-line", "j1711-efficiency"] * 6 + [None]
+    fig = tornado(df, df.attrs["sweep"]["parameters"])
+    assert [t.get_text() for t in fig.texts] == ["left out of the plane: strategy.shutoff (one value among the "
+                                                 "ranked designs)"]
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["battery.modules", "isa.power_max_kW"]
+
+
+def test_the_heat_map_says_its_cells_are_means_over_the_other_parameters():
+    """The star sat on a cell that is the mean over shutoff on and off, while the best designs list
+    single runs, and nothing said so: each panel and the caption name what a cell averages over."""
+    from isasim.plots.sweep import heat_map
+    df = _with_switch(lambda p, m, s: 1.0 + 0.1 * p + 0.01 * m + 10.0 * s)
+    fig = heat_map(df, "isa.power_max_kW", "battery.modules")
+    (ax,) = [a for a in fig.axes if a.get_title() == "udds"]
+    assert "mean over strategy.shutoff (2 values)" in [t.get_text() for t in ax.texts]
+    assert np.array_equal(fig.isasim_data["udds:runs"], np.full((3, 2), 2.0))
+    assert fig.isasim_data["udds:z"][2, 1] == pytest.approx(1.0 + 1.0 + 0.35 + 5.0)   # the mean, as before
+    (star,) = [line for line in ax.lines if line.get_label().startswith("best")]
+    assert star.get_label() == "best mean 7.35"
+    from isasim.plots.sweep import captions                                 # (new: the sweep's own captions)
+    caption = captions(df, df.attrs["sweep"]["parameters"])["sweep_heat_map"]
+    assert "each cell is the mean over strategy.shutoff (2 values), named on each panel: not a single design" in caption
+    # no other parameter: a cell is one run, and neither panel nor caption says mean
+    one = _mixed_methods(["j1711-line"] * 6)
+    fig = heat_map(one, "isa.power_max_kW", "battery.modules")
+    assert not [t for t in fig.axes[0].texts if t.get_text().startswith("mean over")]
+    assert "each cell is one design run" in captions(one, one.attrs["sweep"]["parameters"])["sweep_heat_map"]
+
+
+def test_the_heat_maps_caption_names_the_method_its_crosses_mark(tmp_path):
+    """The caption said a cross marks a cell whose two-run J1711 line fell back to the efficiency
+    conversion, also when most runs fell back and the crossed cells were the line's: it now names the
+    method of the crossed cells and the one ranked, and the report prints the sweep's own caption."""
+    from isasim.plots.sweep import CAPTIONS, captions, heat_map
+    from isasim.sweeps.report import sweep_section
+    parameters = ["isa.power_max_kW", "battery.modules"]
+    line = captions(_mixed_methods(), parameters)["sweep_heat_map"]
+    assert ("a cross marks a cell with a run charge-balanced by j1711-efficiency, not by j1711-line, the method "
+            "ranked, that of most corrected runs (the two-run J1711 line falls back to the efficiency conversion "
+            "in those cells)") in line
+    most = _mixed_methods(["j1711-efficiency"] * 4 + ["j1711-line"] * 2)
+    fallback = captions(most, parameters)["sweep_heat_map"]
+    assert ("a cross marks a cell with a run charge-balanced by j1711-line, not by j1711-efficiency, the method "
+            "ranked, that of most corrected runs (the two-run J1711 line fell back to the efficiency conversion in "
+            "most runs; the crossed cells' runs are on the line)") in fallback
+    tie = captions(_mixed_methods(["j1711-efficiency"] * 3 + ["j1711-line"] * 3), parameters)["sweep_heat_map"]
+    assert "not by j1711-line, the method ranked, on a tie, the two-run J1711 line" in tie
+    assert "cross" not in captions(_mixed_methods(["j1711-line"] * 6), parameters)["sweep_heat_map"]
+    assert "took another way than most" not in CAPTIONS["sweep_heat_map"]
+    png = tmp_path / "sweep_heat_map.png"
+    heat_map(most, *parameters).savefig(png)
+    assert fallback.replace("'", "&#x27;") in sweep_section(most, {"sweep_heat_map": [png]})

@@ -15,7 +15,7 @@ import numpy as np
 from .. import __version__
 from ..io import check_outputs, staged_directory, write_files
 from ..plots.sets import figure_files, write_figures
-from ..plots.sweep import CAPTIONS, designs, metric, ranked, sweep_builders
+from ..plots.sweep import captions, designs, metric, ranked, sweep_builders
 from ..report import _CSS, _e, _img, _table
 from ..schema import _show
 from .store import load_sweep
@@ -87,9 +87,10 @@ def sweep_section(df, figures: dict) -> str:
         note = unranked_note(df)
         parts += ["<h3>Best designs</h3>", *([f"<p>{_e(note)}.</p>"] if note else []),
                   _table(best, numeric_from=1)]
+    told = captions(df, info.get("parameters", []))
     for stem, paths in figures.items():
         png = next(p for p in paths if str(p).endswith(".png"))
-        parts.append(f'<figure id="{_e(stem)}">{_img(png)}<figcaption>{_e(CAPTIONS.get(stem, stem))}'
+        parts.append(f'<figure id="{_e(stem)}">{_img(png)}<figcaption>{_e(told.get(stem, stem))}'
                      f"</figcaption></figure>")
     if len(failed):
         rows = [["variant", "schedule", "error"]] + [[str(r["variant"]), str(r["sweep_cycle"]), str(r["error"])]

@@ -195,13 +195,14 @@ def test_a_load_the_belt_alternator_cannot_carry_is_refused_when_the_truck_is_lo
 
 def test_an_engine_that_cannot_idle_even_unloaded_is_refused_when_the_truck_is_loaded():
     """500 N*m of pump drag against the HMMWV's 470 N*m at 700 rpm: no electrical load could be carried,
-    and the engine stalls at the first stop.  Refused when loaded, the hybrid too (whose pack carries the
-    electrical load); before, the check stood aside and the run stalled (invalid)."""
-    for name, isa in (("hmmwv", ""), ("hmmwv-isa", " and the idle ISA")):
-        with pytest.raises(isasim.InputError, match=r"the engine cannot hold its idle \(700 rpm\) stopped in gear: the "
-                           r"converter's 75 N\*m and the 50\d N\*m of the pumps and fan" + isa + r" take more than its "
-                           r"470 N\*m"):
-            isasim.load_vehicle(name).modified({"accessories": {"pump_torque_Nm": 500.0}})
+    and the engine stalls at the first stop.  Refused when loaded; before, the check stood aside and the
+    run stalled (invalid).  A hybrid is not refused: its strategy may stop the engine at rest (a stiff
+    converter, capacity_factor_scale 0.24, with 1300 N*m at idle, runs nycc valid), its run says."""
+    with pytest.raises(isasim.InputError, match=r"the engine cannot hold its idle \(700 rpm\) stopped in gear: the "
+                       r"converter's 75 N\*m and the 50\d N\*m of the pumps and fan take more than its 470 N\*m"):
+        isasim.load_vehicle("hmmwv").modified({"accessories": {"pump_torque_Nm": 500.0}})
+    isasim.load_vehicle("hmmwv-isa").modified({"accessories": {"pump_torque_Nm": 500.0}})
+    isasim.load_vehicle("hmmwv-isa").modified({"torque_converter": {"capacity_factor_scale": 0.24}})
 
 
 def test_the_idle_refusal_says_one_limit_and_names_the_keys_to_change():

@@ -323,7 +323,8 @@ def test_table_rows_columns_and_physics(serial_table, short_cycle):
 
 def test_failed_variant_is_a_row_and_the_sweep_goes_on(tmp_path, short_cycle):
     # a capacity factor the schema accepts, and with which the engine holds its idle, but the explicit crank step
-    # cannot run at the sweep's 0.1 s step (simulate refuses it: at least 0.502; 0.05 is refused when loaded now)
+    # cannot run at the sweep's 0.1 s step (simulate refuses it: at least 0.502; at 0.05 the baseline conventional
+    # truck, whose engine cannot idle in gear against 9400 N*m of converter drag, is refused when loaded)
     spec = write_spec(tmp_path, short_cycle, body='[grid]\n"torque_converter.capacity_factor_scale" = [1.0, 0.45]\n',
                       sweep_extra='dt_s = 0.1')
     df = isasim.sweep(spec, tmp_path / "out", engine="serial", progress=False)

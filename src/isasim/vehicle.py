@@ -712,7 +712,9 @@ def _check_idle_holds(engine, converter, accessories, isa, source):
     ``P_elec / (eta_alt omega_idle)``; ``accessories.electrical_W`` is 0 where the ISA carries it), the
     converter's with its turbine held and an idle ISA's spin loss at most the engine's full-load torque
     there (docs/VEHICLES.md section 7).  Beyond it the engine stalls at the first stop and the truck
-    never drives the schedule; say what the limit is."""
+    never drives the schedule; say what the limit is.  A hybrid whose engine cannot idle in gear even
+    unloaded is not refused: its strategy may stop the engine at rest (shut-off), and its run's
+    checks report a stall."""
     from ._jit import plain
     from .components.accessories import accessory_torque
     from .components.torque_converter import fluid_torques
@@ -725,6 +727,8 @@ def _check_idle_holds(engine, converter, accessories, isa, source):
     what = f"the converter's {converter_Nm:.0f} N*m and the {others_Nm:.0f} N*m of the pumps and fan" + (
         "" if isa is None else " and the idle ISA")
     if full <= converter_Nm + others_Nm:
+        if isa is not None:            # a hybrid's strategy may stop its engine at rest: its run says what it does
+            return
         raise InputError(
             f"{source}: the engine cannot hold its idle ({rpm:.0f} rpm) stopped in gear: {what} take more than "
             f"its {full:.0f} N*m of full-load torque there; expected less [accessories] pump_torque_Nm or "

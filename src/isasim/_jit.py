@@ -348,6 +348,13 @@ def load(dispatcher, args) -> tuple[float, str]:
     return elapsed, how
 
 
+def is_ready(dispatcher, args) -> bool:
+    """Whether :func:`load` has made ``dispatcher`` ready for the types of ``args`` in this process (by
+    their fingerprint, without typing them)."""
+    key = _fingerprint(args)
+    return key is not None and key in _READY.get(dispatcher, ())
+
+
 #: dispatcher -> the fingerprints of the argument types :func:`load` has made it ready for.
 _READY: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 

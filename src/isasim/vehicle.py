@@ -504,12 +504,12 @@ def from_document(doc: dict, source: str, base_dir) -> Vehicle:
         alternator_efficiency=ac["alternator_efficiency"], min_speed_rad_s=e["idle_speed_rpm"] * rpm)
     isa = battery = initial_soc = None
     belt = not hybrid or not vals["isa"]["carries_electrical_load"]     # the belt alternator carries the load
+    unloaded = accessories._replace(electrical_W=0.0)                   # (the accessories where it does not)
     if hybrid:
         isa, battery, initial_soc = _build_hybrid(vals, source)
-        _check_pack_carries(isa, battery, engine, accessories._replace(electrical_W=0.0) if belt else accessories,
-                            source)
+        _check_pack_carries(isa, battery, engine, unloaded if belt else accessories, source)
         engine = engine._replace(inertia_kgm2=engine.inertia_kgm2 + isa.inertia_kgm2 * isa.ratio**2)
-    _check_idle_holds(engine, converter, accessories if belt else accessories._replace(electrical_W=0.0), isa, source)
+    _check_idle_holds(engine, converter, accessories if belt else unloaded, isa, source)
     return Vehicle(
         name=top["name"], description=top.get("description", ""), source=source, values=vals,
         engine=engine, torque_converter=converter, transmission=transmission, driveline=driveline,

@@ -501,14 +501,17 @@ def decide_problem(loop, plant, sp, sstate) -> str | None:
     sig = decide_types(plant, sp, sstate)
     bound.compile(sig)
     returned = next(s.return_type for s in bound.nopython_signatures if tuple(s.args) == sig)
+    def items_of(t):
+        return [types.unliteral(i) for i in t.types] if isinstance(t, types.BaseTuple) else None
+
     def shown(t):
-        items = [types.unliteral(i) for i in t.types] if isinstance(t, types.BaseTuple) else None
+        items = items_of(t)
         return str(types.unliteral(t)) if items is None else f"({', '.join(map(str, items))})"
 
     if isinstance(returned, types.Optional) or returned == types.none:      # None on some path, or every one
         return returns_problem(None, "None" if returned == types.none else f"{shown(returned.type)} or None",
                                [MISSING_RETURN])
-    items = [types.unliteral(t) for t in returned.types] if isinstance(returned, types.BaseTuple) else None
+    items = items_of(returned)
     kinds = None if items is None else [
         "bool" if isinstance(t, types.Boolean) else "int" if isinstance(t, types.Integer)
         else "float" if isinstance(t, types.Float) else None for t in items]
@@ -520,6 +523,9 @@ def compiled_for(loop, args) -> bool:
     cache (by a run that checked its decide: the check is in the loop's digested sources); False
     where that cannot be told (numba's internals changed)."""
     import numba
+    from .._jit import is_ready
+    if is_ready(loop, args):               # (loaded for these types by this process: no typing, 20 us)
+        return True
     sig = tuple(numba.typeof(a) for a in args)
     if any(tuple(s) == sig for s in loop.signatures):
         return True

@@ -157,7 +157,49 @@ else:
 
         _wrap_once(CPUCodeLibrary, "_optimize_functions", wrapper_of)
 
-    for _install in (_whole_cache_writes, _skip_function_passes):
+    #: Per thread: set while :func:`load` reads a kernel from numba's disk cache (:func:`_lazy_registries`).
+    _LOADING = threading.local()
+
+    def _symbols_for_machine_code(target_context):
+        """Register with LLVM every symbol that machine code numba compiled may call and that numba's
+        full start-up (the target context's ``refresh``) would register: the reference-counting
+        runtime's (``rtsys.initialize``) and the hash secret's (``numba.cpython.hashing`` at import).
+        The rest of that start-up (the context's typing and lowering registries) serves compiling
+        only.  tests/test_lazy_registries.py fails when numba's ``refresh`` registers a symbol that
+        this does not (machine code calling a symbol LLVM does not know ends the process, SIGSEGV)."""
+        from numba.core.runtime import rtsys
+        rtsys.initialize(target_context)
+        import numba.cpython.hashing  # noqa: F401 - registers the hash secret's symbols
+
+    def _lazy_registries():
+        """Let :func:`load` read a kernel from numba's cache without numba's whole start-up.
+
+        numba's cache read first refreshes the target context "to ensure it is initialized": it
+        imports and installs every typing and lowering registry numba has (about 250), among them
+        ``numba.np.arraymath``, which imports scipy.linalg to look for a BLAS.  Machine code read
+        from the cache needs none of them, only the symbols it calls
+        (:func:`_symbols_for_machine_code`); numba's compiler refreshes the context itself before
+        anything is compiled (``CompilerBase.__init__``), so a process that compiles later loses
+        nothing.  Both kernels in a fresh process, warm cache: 0.35-0.40 -> 0.07-0.08 s (docs/MODEL.md
+        section 10, ninth part).  ``ISASIM_EAGER_REGISTRIES=1`` keeps numba's way."""
+        from numba.core.caching import Cache
+        if _set("ISASIM_EAGER_REGISTRIES"):
+            return
+        if not (hasattr(Cache, "_load_overload") and hasattr(Cache, "_guard_against_spurious_io_errors")):
+            return                                   # numba's internals changed: its own way
+
+        def wrapper_of(load_overload):
+            def lazy_load_overload(self, sig, target_context):
+                if not getattr(_LOADING, "active", False):
+                    return load_overload(self, sig, target_context)
+                _symbols_for_machine_code(target_context)
+                with self._guard_against_spurious_io_errors():
+                    return self._load_overload(sig, target_context)
+            return lazy_load_overload
+
+        _wrap_once(Cache, "load_overload", wrapper_of)
+
+    for _install in (_whole_cache_writes, _skip_function_passes, _lazy_registries):
         try:
             _install()
         except (ImportError, AttributeError):  # numba's internals changed: numba's own writes, passes
@@ -340,7 +382,11 @@ def load(dispatcher, args) -> tuple[float, str]:
     else:
         hits = sum(dispatcher.stats.cache_hits.values())
         start = time.perf_counter()
-        dispatcher.compile(sig)
+        _LOADING.active = True                    # a cache read without numba's whole start-up
+        try:
+            dispatcher.compile(sig)
+        finally:
+            _LOADING.active = False
         elapsed = time.perf_counter() - start
         how = "cache" if sum(dispatcher.stats.cache_hits.values()) > hits else "compiled"
     if key is not None:

@@ -1,0 +1,75 @@
+"""isasim._jit: a kernel read from numba's cache without numba's whole start-up (issue 12).
+
+numba's cache read first refreshes its target context: every typing and lowering registry, among them
+numba.np.arraymath, which imports scipy.linalg.  isasim._jit.load reads a kernel with only what its
+machine code calls (the reference-counting runtime's and the hash secret's symbols); numba's compiler
+refreshes the context itself before anything is compiled.  ``ISASIM_EAGER_REGISTRIES=1`` keeps
+numba's way."""
+import os
+import subprocess
+import sys
+
+import pytest
+
+from isasim._jit import NO_JIT
+
+pytestmark = pytest.mark.skipif(NO_JIT, reason="numba's cache only")
+
+#: Runs the hybrid (its kernel read from the cache, or compiled the first time), then compiles a
+#: function of its own that needs numba's array registries.
+RUN = """
+import sys
+import numpy as np
+import isasim
+r = isasim.simulate(isasim.load_vehicle('hmmwv-isa'), isasim.load_cycle('udds'))
+registries = 'numba.np.arraymath' in sys.modules
+import numba
+sorted_sum = numba.njit(lambda a: np.sort(a)[::-1].cumsum()[-1])(np.arange(5.0))
+print(r.meta['kernel'], registries, repr(r.summary()['fuel_kg']), sorted_sum)
+"""
+
+#: Records every symbol numba registers with LLVM: what isasim's lazy read registers, then what
+#: numba's full refresh of the target context adds to it.
+SYMBOLS = """
+import llvmlite.binding as ll
+added = []
+add_symbol, load_library = ll.add_symbol, ll.load_library_permanently
+def recorded_symbol(name, address):
+    added.append(name)
+    return add_symbol(name, address)
+def recorded_library(name):
+    added.append('library ' + name)
+    return load_library(name)
+ll.add_symbol, ll.load_library_permanently = recorded_symbol, recorded_library
+from isasim import _jit
+from numba.core.registry import cpu_target
+context = cpu_target.target_context
+_jit._symbols_for_machine_code(context)
+lazy = set(added)
+context.refresh()
+print(len(lazy), any(name.startswith('NRT_') for name in lazy), sorted(set(added) - lazy))
+"""
+
+
+def _child(code, **env):
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=dict(os.environ, **env))
+    return out.stdout.split()
+
+
+def test_a_cached_kernel_is_read_without_the_registries_and_gives_the_same_numbers():
+    _child(RUN)                                            # (the kernel cached, if it was not)
+    how, registries, fuel, sorted_sum = _child(RUN)
+    eager_how, eager_registries, eager_fuel, _ = _child(RUN, ISASIM_EAGER_REGISTRIES="1")
+    assert how == eager_how == "cache"
+    assert registries == "False" and eager_registries == "True"
+    assert fuel == eager_fuel                              # bit for bit (repr of the float)
+    assert sorted_sum == "10.0"                            # compiling afterwards: the registries then
+
+
+def test_numbas_full_start_up_registers_no_symbol_the_lazy_read_does_not():
+    """Machine code that calls a symbol LLVM does not know ends the process (SIGSEGV): a numba whose
+    refresh registers a symbol beyond the runtime's and the hash secret's fails here first."""
+    count, runtime, *missing = _child(SYMBOLS)
+    assert int(count) > 10 and runtime == "True"           # (the recording works)
+    assert " ".join(missing) == "[]"

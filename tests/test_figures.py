@@ -440,6 +440,22 @@ def test_the_drawing_process_draws_what_the_job_draws_in_turn(tmp_path, conv, is
     assert not (tmp_path / "unused").exists()           # (nothing left to draw)
 
 
+def test_figures_no_drawing_process_has_started_are_taken_back(tmp_path, conv):
+    """A drawing hands its figures to its two processes as they are free: those not yet handed out
+    can be taken back (to be drawn with a batch that came meanwhile), the last ones; the others are
+    drawn and written as before."""
+    from isasim.plots.sets import _start_drawing, run_builders
+    builders = run_builders(conv)[:5]
+    drawing = _start_drawing(builders, tmp_path, 2)
+    back = drawing.take_back()                          # at once: a figure takes about 0.4 s
+    drawn = drawing.outcomes()
+    stems = [stem for stem, _ in builders]
+    assert back and [stem for stem, _ in drawn] + [stem for stem, _ in back] == stems
+    assert [build for _, build in back] == [build for _, build in builders[len(drawn):]]
+    assert all((tmp_path / f"{stem}.png").is_file() for stem, _ in drawn)
+    assert not any((tmp_path / f"{stem}.png").exists() for stem, _ in back)
+
+
 def refused_and_broken(conv):
     """A batch of three: a skip, a figure that raises, and one after it."""
     from isasim.plots.sets import run_builders
@@ -454,8 +470,8 @@ def refused_and_broken(conv):
 
 
 def test_a_figure_that_fails_in_the_drawing_process_is_drawn_again_and_reported_by_the_job(tmp_path, conv):
-    """An error in the drawing process is not lost there: its batch is missing from the outcomes, so
-    the job draws that batch itself and the error is raised where the user sees it."""
+    """An error in the drawing process is not lost there: the figure and those after it are missing
+    from the outcomes, so the job draws them itself and the error is raised where the user sees it."""
     from isasim.plots.drawing import drawing_process
     from isasim.plots.sets import write_figures
     builders = refused_and_broken(conv)
@@ -463,7 +479,7 @@ def test_a_figure_that_fails_in_the_drawing_process_is_drawn_again_and_reported_
         with drawing_process(tmp_path, f"{__name__}:refused_and_broken", conv) as d:
             d.draw("isasim.plots.sets:vehicle_builders", conv.vehicle, None)    # (after the error: not drawn)
             drawn = d.outcomes()
-            assert drawn == {}
+            assert set(drawn) <= {"refused"}         # (drawn before the error, when it came first)
             write_figures(builders, tmp_path, drawn=drawn, workers=1)
 
 
@@ -543,8 +559,11 @@ def test_a_drawing_process_whose_parent_ended_before_it_started_ends_too(tmp_pat
         def __init__(self, workers, mp_context=None, initializer=None, initargs=()):
             seen.append((initializer, initargs))
 
-        def map(self, fn, *iterables):
-            return [(None, "") for _ in iterables[0]]
+        def submit(self, fn, *args):
+            from concurrent.futures import Future
+            done = Future()
+            done.set_result((None, ""))
+            return done
 
         def shutdown(self, **kwargs):
             pass

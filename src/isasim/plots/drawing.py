@@ -2,10 +2,11 @@
 
 The job forks one drawing process at its start, before numba loads a kernel. That process
 imports matplotlib, draws the figures whose data exist at the start (the vehicles' maps) itself,
-one at a time (the job is loading its kernel on the other core), then each batch the job sends
-it as its data appear (the runs' figures once their runs are done) by two processes it forks
-for the batch (:func:`isasim.plots.sets.write_figures`), and at the end gives the job what it
-drew.  So:
+one at a time (the job is loading its kernel on the other core) until the job sends a batch as
+its data appear (the runs' figures once their runs are done), then what is left with that batch by
+two processes it forks for them (:func:`isasim.plots.sets.write_figures`), each later batch by two
+more, started at once beside those still drawing (no core idles at the end of a batch: docs/MODEL.md
+section 10, ninth part), and at the end gives the job what it drew.  So:
 
 * the job's own process never imports matplotlib (about 30 MiB of its peak RSS), and the
   drawing processes inherit it from the drawing process, imported once;
@@ -22,8 +23,8 @@ that is already drawn is not drawn again.
 
 What the job gets (:meth:`Drawing.outcomes`) is stem -> ``(paths, note)`` as
 :func:`isasim.plots.sets.write_figures` gives.  A figure that raised in the drawing process
-(other than a skip, ``ValueError``) ends the drawing there: the figures of its batch and of
-the batches after it are missing from the outcomes, so the job draws them itself and reports
+(other than a skip, ``ValueError``) ends the drawing there: the figures of its batch (with those
+drawn together with it) and of the batches after it are missing from the outcomes, so the job draws them itself and reports
 the error as it would have without this process; a drawing process that died (killed, out of memory) costs only
 that time.  Nothing is started where a fork is not safe or one core is usable
 (:func:`drawing_process` yields None): the job draws everything itself, as before.
@@ -172,32 +173,76 @@ def sweep_spools(parent=None) -> list:
 def _serve(conn, out_dir, spool, first, parent):
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the job handles Ctrl-C and ends this process
     end_with(parent)
-    from .sets import _draw_all
-    done = {}
-    batch, workers = first, 1                         # (the first batch in turn: the job is loading its kernel)
+    from .sets import _draw_all, _start_drawing
+    done, ended, drawings, order = {}, False, [], []   # order: every stem, in the order first sent
     try:
-        while batch is not None:
-            factory, args = batch
-            if isinstance(args, str):                  # a batch's arguments, pickled into the spool
-                with open(args, "rb") as fh:
-                    path, args = args, pickle.load(fh)
-                with contextlib.suppress(OSError):
-                    os.remove(path)                   # (read: not kept on disk for the job's whole run)
-            module, name = factory.split(":")
-            builders = [(stem, build) for stem, build in getattr(importlib.import_module(module), name)(*args)
-                        if stem not in done]
-            done.update(zip((stem for stem, _ in builders), _draw_all(builders, out_dir, workers)))
-            del builders, args
-            batch, workers = conn.recv(), None
+        # the first batch one figure at a time (the job is loading its kernel and running on the other
+        # core) until the job sends more
+        todo = _todo([first], order)
+        while todo and not conn.poll():
+            stem, build = next(iter(todo.items()))
+            del todo[stem]
+            done[stem] = _draw_all([(stem, build)], out_dir, 1)[0]
+        while not ended:
+            # a batch, with what is left of the first and what no drawing process has started yet,
+            # goes to two processes of its own, beside those still drawing: no core idles at the
+            # end of a batch (docs/MODEL.md section 10, ninth part)
+            batches, ended = _waiting(conn)
+            for drawing in drawings:
+                todo.update(drawing.take_back())
+            todo.update(_todo(batches, order))
+            if todo:
+                drawings.append(_start_drawing(list(todo.items()), out_dir, None))
+            todo = {}                                 # (the batches' data: the drawing processes have them)
+        for drawing in drawings:
+            done.update(drawing.outcomes())
     except Exception:                                 # noqa: BLE001 - drawn again, and reported, by the job
-        pass
+        for drawing in drawings:
+            drawing.stop()
     with contextlib.suppress(OSError):
-        if batch is not None:                         # (stopped by an error: wait for the job's end)
+        if not ended:                                 # (stopped by an error: wait for the job's end)
             with contextlib.suppress(EOFError):
                 while conn.recv() is not None:
                     pass
-        conn.send(list(done.items()))
+        conn.send([(stem, done[stem]) for stem in order if stem in done])
     conn.close()
+
+
+def _todo(batches, order) -> dict:
+    """stem -> builder of the batches' figures not in ``order`` (the stems sent before, to which
+    these are added), each once, in the order sent."""
+    todo = {}
+    for factory, args in batches:
+        for stem, build in _builders(factory, args):
+            if stem not in todo and stem not in order:
+                todo[stem] = build
+    order.extend(todo)
+    return todo
+
+
+def _waiting(conn) -> tuple[list, bool]:
+    """``(batches, ended)``: the next batch the job sends (waited for), with every other one already
+    waiting on the pipe (drawn together); ``ended``: the job's end (None) came too."""
+    batches = []
+    while True:
+        batch = conn.recv()
+        if batch is None:
+            return batches, True
+        batches.append(batch)
+        if not conn.poll():
+            return batches, False
+
+
+def _builders(factory, args) -> list:
+    """The ``[(stem, builder)]`` of a batch: ``factory`` ("module:function") called with ``args``, or with
+    the arguments pickled into the spool file ``args`` names (removed once read)."""
+    if isinstance(args, str):
+        with open(args, "rb") as fh:
+            path, args = args, pickle.load(fh)
+        with contextlib.suppress(OSError):
+            os.remove(path)                           # (read: not kept on disk for the job's whole run)
+    module, name = factory.split(":")
+    return list(getattr(importlib.import_module(module), name)(*args))
 
 
 __all__ = ["drawing_process", "Drawing", "written", "sweep_spools", "SPOOL_NAME"]

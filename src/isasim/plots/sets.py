@@ -1,6 +1,7 @@
 """Which figures are drawn for a reproduce job and for a single run, their captions, and writing them."""
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
 import os
 import signal
@@ -130,35 +131,86 @@ def write_figures(builders, out_dir, log=None, workers=None, drawn=None) -> dict
 
 def _draw_all(builders, out_dir, workers) -> list:
     """``[(paths, note)]`` of :func:`_draw_one` for each builder, in turn or by forked processes."""
-    workers = min(2, usable_cores()) if workers is None else workers
-    if workers > 1 and len(builders) > 1 and "fork" in mp.get_all_start_methods():
-        _PENDING[:] = builders
-        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_ignore_sigint,
-                                   initargs=(os.getpid(),))
+    return [outcome for _, outcome in _start_drawing(builders, out_dir, workers).outcomes()]
 
-        def end_drawing():
-            # Ctrl-C (the process then ends at once, interrupts.py) or a failed figure: the
-            # drawing processes end now, so that none outlives the job holding its output
-            # streams or writing into a directory being removed.
-            for proc in list((getattr(pool, "_processes", None) or {}).values()):
-                proc.kill()
 
+class _Drawn:
+    """Figures drawn in turn (:func:`_start_drawing`): their outcomes, already there."""
+
+    def __init__(self, outcomes):
+        self._outcomes = outcomes
+
+    def outcomes(self) -> list:
+        return self._outcomes
+
+    def take_back(self) -> list:
+        return []
+
+    def stop(self) -> None:
+        pass
+
+
+class _Drawing:
+    """Figures being drawn by forked processes (:func:`_start_drawing`)."""
+
+    def __init__(self, pool, builders):
+        self._pool, self._builders, self._futures = pool, builders, []
+
+    def stop(self) -> None:
+        """End the drawing processes now (a Ctrl-C, a failed figure): none outlives the job holding
+        its output streams or writing into a directory being removed."""
+        for proc in list((getattr(self._pool, "_processes", None) or {}).values()):
+            proc.kill()
+
+    def take_back(self) -> list:
+        """The builders no process has started (nor been handed), taken back to be drawn elsewhere."""
+        return [builder for builder, future in zip(self._builders, self._futures) if future.cancel()]
+
+    def outcomes(self) -> list:
+        """``[(stem, (paths, note))]`` of the builders not taken back, in their order, once all are
+        drawn; the processes then end."""
         try:
-            with on_interrupt(end_drawing):
-                outcomes = list(pool.map(_draw, range(len(builders)), [str(out_dir)] * len(builders)))
+            with on_interrupt(self.stop):
+                outcomes = [(stem, future.result()) for (stem, _), future in zip(self._builders, self._futures)
+                            if not future.cancelled()]
         except BaseException:
-            end_drawing()
-            pool.shutdown(wait=True, cancel_futures=True)
+            self.stop()
+            self._pool.shutdown(wait=True, cancel_futures=True)
             raise
-        finally:
-            _PENDING.clear()
-        pool.shutdown(wait=True)
+        self._pool.shutdown(wait=True)
         return outcomes
-    return [_draw_one(stem, build, out_dir) for stem, build in builders]
 
 
-#: The builders a forked drawing process reads (set by :func:`write_figures` before forking).
-_PENDING: list = []
+def _start_drawing(builders, out_dir, workers):
+    """Start drawing ``builders``: by ``workers`` forked processes (default: the machine's cores, at
+    most 2) where processes can be forked, else in turn now.  Returns what gives the outcomes
+    (``outcomes()``, which waits), takes back the builders not started (``take_back()``) and ends
+    the drawing (``stop()``).  Drawings started one after the other go on side by side
+    (:mod:`isasim.plots.drawing`: a batch that comes while another is drawn)."""
+    workers = min(2, usable_cores()) if workers is None else workers
+    if not (workers > 1 and len(builders) > 1 and "fork" in mp.get_all_start_methods()):
+        return _Drawn([(stem, _draw_one(stem, build, out_dir)) for stem, build in builders])
+    key = next(_KEYS)
+    _PENDING[key] = builders
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_ignore_sigint,
+                               initargs=(os.getpid(),))
+    drawing = _Drawing(pool, list(builders))
+    try:
+        with on_interrupt(drawing.stop):
+            # (the processes are forked at the first submit, with the builders)
+            drawing._futures.extend(pool.submit(_draw, key, i, str(out_dir)) for i in range(len(builders)))
+    except BaseException:
+        drawing.stop()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    finally:
+        del _PENDING[key]
+    return drawing
+
+
+#: The builders forked drawing processes read, by drawing (set by :func:`_start_drawing` before forking).
+_PENDING: dict = {}
+_KEYS = itertools.count()
 
 
 def _ignore_sigint(parent):
@@ -172,8 +224,8 @@ def _ignore_sigint(parent):
     end_with(parent)
 
 
-def _draw(index, out_dir):
-    stem, build = _PENDING[index]
+def _draw(key, index, out_dir):
+    stem, build = _PENDING[key][index]
     return _draw_one(stem, build, out_dir)
 
 

@@ -6,7 +6,8 @@ fresh child process, the import times, wall time per run
 (median and minimum of N after compilation; the whole `simulate` call, and the compiled
 loop alone), real-time factor, peak memory (RSS of this process, and the Python-heap
 peak of one run), and the wall time of `isasim reproduce` (a fresh process, with a warm and
-an empty numba cache) and its peak RSS.  Targets (issue 12, median on one core): conventional
+an empty numba cache) and its peak RSS.  Warm: the kernel load is the median of 5 processes,
+`reproduce` of 3; every child has Python's bytecode cache on (:func:`child_env`).  Targets (issue 12, median on one core): conventional
 >= 50,000 x real time, hybrid >= 30,000 x; compile <= 5 s; kernel load <= 0.3 s; import <= 0.3 s;
 reproduce <= 15 s cold and <= 5 s warm, peak RSS <= 250 MiB.  The machine is
 shared and noisy: compare versions by the minimum, alternating them (docs/MODEL.md 10).
@@ -35,11 +36,20 @@ print(load, ' then '.join(how))
 IMPORT = "import time; t = time.perf_counter(); {stmt}; print(time.perf_counter() - t)"
 
 
+def child_env(cache=None):
+    """The environment of a measured child process: numba's cache as it is, or the empty folder
+    ``cache``; Python's bytecode cache on, as an installed package has it (pip compiles the .pyc files
+    at install; ``PYTHONDONTWRITEBYTECODE``, set on some machines, would make every process of a
+    source checkout compile isasim's modules again: about 0.2 s of `isasim reproduce`'s start)."""
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    return env if cache is None else dict(env, NUMBA_CACHE_DIR=cache)
+
+
 def kernel_load_time(cache=None):
     """``(seconds, how)``: getting both powertrains' kernels in a fresh process (the runs'
     ``load_time_s``): from numba's disk cache as it is, or compiled into an empty ``cache``."""
-    env = dict(os.environ) if cache is None else dict(os.environ, NUMBA_CACHE_DIR=cache)
-    out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", CHILD], env=child_env(cache), capture_output=True, text=True,
+                         check=True)
     seconds, how = out.stdout.split(maxsplit=1)
     return float(seconds), how.strip()
 
@@ -47,18 +57,17 @@ def kernel_load_time(cache=None):
 def import_time(stmt):
     """Seconds ``stmt`` takes in a fresh process (the median of 5)."""
     runs = [float(subprocess.run([sys.executable, "-c", IMPORT.format(stmt=stmt)], capture_output=True,
-                                 text=True, check=True).stdout) for _ in range(5)]
+                                 text=True, check=True, env=child_env()).stdout) for _ in range(5)]
     return statistics.median(runs)
 
 
 def reproduce_time(cache=None):
     """Wall time [s] of `python -m isasim reproduce` in a fresh process (into a temporary folder),
     with numba's cache as it is or an empty one (``cache``: a new folder)."""
-    env = dict(os.environ) if cache is None else dict(os.environ, NUMBA_CACHE_DIR=cache)
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "isasim", "reproduce", "--out", out, "--force"],
-                       capture_output=True, text=True, check=True, env=env)
+                       capture_output=True, text=True, check=True, env=child_env(cache))
         return time.perf_counter() - t0
 
 
@@ -89,7 +98,7 @@ def reproduce_memory():
     tree's proportional set size (PSS: each shared page counted once across the processes)."""
     with tempfile.TemporaryDirectory() as out:
         job = subprocess.Popen([sys.executable, "-m", "isasim", "reproduce", "--out", out, "--force"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=child_env())
         own = largest = tree = 0
         while job.poll() is None:
             own = max(own, _proc_kib(job.pid, "status", "VmHWM"))
@@ -144,15 +153,18 @@ def main():
         print(f"compile time (empty cache)   : {kernel_load_time(cache)[0]:8.2f} s  (both powertrains, one process; "
               "target <= 5 s)")
     kernel_load_time()                             # fill numba's cache if it is stale
-    seconds, how = kernel_load_time()
-    print(f"kernel load, fresh process   : {seconds:8.2f} s  (both powertrains, {how}; target <= 0.3 s)")
+    loads = [kernel_load_time() for _ in range(5)]
+    seconds, how = statistics.median(t for t, _ in loads), loads[-1][1]
+    print(f"kernel load, fresh process   : {seconds:8.2f} s  (both powertrains, {how}; median of 5; "
+          "target <= 0.3 s)")
     print(f"import isasim                : {import_time('import isasim'):8.3f} s  (target <= 0.3 s)")
     print(f"from isasim import simulate : {import_time('from isasim import simulate'):8.3f} s  "
           "(numpy and numba; pandas and matplotlib only where used)")
     for vehicle in ("hmmwv", "hmmwv-isa"):
         bench(vehicle, args.cycle, args.runs)
     if not args.no_reproduce:
-        print(f"isasim reproduce, fresh process, warm cache : {reproduce_time():6.1f} s  (target <= 5 s)")
+        warm = statistics.median(reproduce_time() for _ in range(3))
+        print(f"isasim reproduce, fresh process, warm cache : {warm:6.1f} s  (median of 3; target <= 5 s)")
         own, child, tree = reproduce_memory()
         print(f"isasim reproduce, peak RSS   : {own:8.1f} MiB  (its own process; target <= 250 MiB; the largest it "
               f"starts: {child:.1f} MiB; all its processes, PSS: {tree:.1f} MiB)")

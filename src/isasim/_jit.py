@@ -64,6 +64,10 @@ lowering; the loop calls about 80 of them.  Two wrappers numba builds for each w
   of the loop's own compile, which no second process shares; both powertrains on an empty cache,
   2 cores, alternating with the previous main, 10 pairs: a mean 0.41 s less (median 8.79 -> 8.40 s
   in a slow hour), loops as fast, fuel bit for bit.
+
+Loading (issue 12, ninth part): :func:`load` reads a kernel from numba's disk cache without numba's
+whole start-up, only the symbols its machine code calls (:func:`_lazy_registries`): both kernels in a
+fresh process 0.35-0.40 -> 0.07-0.08 s; ``ISASIM_EAGER_REGISTRIES=1`` keeps numba's way.
 """
 import functools
 import os

@@ -47,7 +47,8 @@ context = cpu_target.target_context
 _jit._symbols_for_machine_code(context)
 lazy = set(added)
 context.refresh()
-print(len(lazy), any(name.startswith('NRT_') for name in lazy), sorted(set(added) - lazy))
+print(len(lazy), any(name.startswith('NRT_') for name in lazy), 'isasim_test_extension_cos' in lazy,
+      sorted(set(added) - lazy))
 """
 
 
@@ -67,9 +68,29 @@ def test_a_cached_kernel_is_read_without_the_registries_and_gives_the_same_numbe
     assert sorted_sum == "10.0"                            # compiling afterwards: the registries then
 
 
-def test_numbas_full_start_up_registers_no_symbol_the_lazy_read_does_not():
+#: A numba extension (as rocket-fft or numba-scipy are): its ``numba_extensions`` entry point, which
+#: numba runs at its full start-up, registers a symbol its functions call.
+EXTENSION = """
+import ctypes
+import llvmlite.binding as ll
+
+def init():
+    libm = ctypes.CDLL("libm.so.6")
+    ll.add_symbol("isasim_test_extension_cos", ctypes.cast(libm.cos, ctypes.c_void_p).value)
+"""
+
+
+def test_numbas_full_start_up_registers_no_symbol_the_lazy_read_does_not(tmp_path):
     """Machine code that calls a symbol LLVM does not know ends the process (SIGSEGV): a numba whose
-    refresh registers a symbol beyond the runtime's and the hash secret's fails here first."""
-    count, runtime, *missing = _child(SYMBOLS)
+    refresh registers a symbol beyond the runtime's, the hash secret's and the extensions' fails here
+    first; so does a lazy read that leaves an installed extension's symbol out."""
+    (tmp_path / "isasim_test_extension.py").write_text(EXTENSION)
+    info = tmp_path / "isasim_test_extension-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: isasim-test-extension\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[numba_extensions]\ninit = isasim_test_extension:init\n")
+    path = os.pathsep.join(p for p in (str(tmp_path), os.environ.get("PYTHONPATH")) if p)
+    count, runtime, extension, *missing = _child(SYMBOLS, PYTHONPATH=path)
     assert int(count) > 10 and runtime == "True"           # (the recording works)
+    assert extension == "True"                             # (the extension is installed, and started)
     assert " ".join(missing) == "[]"

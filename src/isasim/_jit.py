@@ -167,13 +167,17 @@ else:
     def _symbols_for_machine_code(target_context):
         """Register with LLVM every symbol that machine code numba compiled may call and that numba's
         full start-up (the target context's ``refresh``) would register: the reference-counting
-        runtime's (``rtsys.initialize``) and the hash secret's (``numba.cpython.hashing`` at import).
-        The rest of that start-up (the context's typing and lowering registries) serves compiling
-        only.  tests/test_lazy_registries.py fails when numba's ``refresh`` registers a symbol that
-        this does not (machine code calling a symbol LLVM does not know ends the process, SIGSEGV)."""
+        runtime's (``rtsys.initialize``), the hash secret's (``numba.cpython.hashing`` at import) and
+        any installed numba extension's (its ``numba_extensions`` entry point, which numba runs once a
+        process: ``entrypoints.init_all``).  The rest of that start-up (the context's typing and
+        lowering registries) serves compiling only.  tests/test_lazy_registries.py fails when numba's
+        ``refresh`` registers a symbol that this does not, an extension's included (machine code
+        calling a symbol LLVM does not know ends the process, SIGSEGV)."""
+        from numba.core import entrypoints
         from numba.core.runtime import rtsys
         rtsys.initialize(target_context)
         import numba.cpython.hashing  # noqa: F401 - registers the hash secret's symbols
+        entrypoints.init_all()
 
     def _lazy_registries():
         """Let :func:`load` read a kernel from numba's cache without numba's whole start-up.

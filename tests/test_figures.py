@@ -4,8 +4,10 @@ A short pair of runs over NYCC (598 s: stops, engine shut-offs, braking with
 regeneration) keeps this quick.
 """
 import json
+import multiprocessing as mp
 import os
 import re
+import types
 
 import numpy as np
 import pytest
@@ -440,20 +442,57 @@ def test_the_drawing_process_draws_what_the_job_draws_in_turn(tmp_path, conv, is
     assert not (tmp_path / "unused").exists()           # (nothing left to draw)
 
 
-def test_figures_no_drawing_process_has_started_are_taken_back(tmp_path, conv):
-    """A drawing hands its figures to its two processes as they are free: those not yet handed out
-    can be taken back (to be drawn with a batch that came meanwhile), the last ones; the others are
-    drawn and written as before."""
-    from isasim.plots.sets import _start_drawing, run_builders
-    builders = run_builders(conv)[:5]
-    drawing = _start_drawing(builders, tmp_path, 2)
-    back = drawing.take_back()                          # at once: a figure takes about 0.4 s
-    drawn = drawing.outcomes()
-    stems = [stem for stem, _ in builders]
-    assert back and [stem for stem, _ in drawn] + [stem for stem, _ in back] == stems
-    assert [build for _, build in back] == [build for _, build in builders[len(drawn):]]
-    assert all((tmp_path / f"{stem}.png").is_file() for stem, _ in drawn)
-    assert not any((tmp_path / f"{stem}.png").exists() for stem, _ in back)
+def _timed_figure(log, pause_s=0.3):
+    """A builder of a small figure that writes when it started and ended into ``log`` (one line each)."""
+    def build():
+        import time
+        with open(log, "a") as fh:
+            fh.write(f"start {time.monotonic()}\n")
+        time.sleep(pause_s)
+        fig = Figure(figsize=(2, 2))
+        fig.add_subplot().plot([0, 1], [0, 1])
+        with open(log, "a") as fh:
+            fh.write(f"end {time.monotonic()}\n")
+        return fig
+    return build
+
+
+def test_figures_are_drawn_by_a_process_each_at_most_workers_at_once(tmp_path):
+    """One forked process a figure, two at a time (none waits for a batch's slowest): the outcomes in
+    the builders' order, each figure written once."""
+    from isasim.plots.sets import _draw_all
+    log = tmp_path / "times"
+    builders = [(f"f{i}", _timed_figure(log)) for i in range(5)]
+    outcomes = _draw_all(builders, tmp_path / "out", 2)
+    assert [paths[0].rsplit("/", 1)[1] for paths, _ in outcomes] == [f"f{i}.png" for i in range(5)]
+    events = sorted((float(t), kind) for kind, t in (line.split() for line in log.read_text().splitlines()))
+    running = peak = 0
+    for _, kind in events:
+        running += 1 if kind == "start" else -1
+        peak = max(peak, running)
+    assert peak == 2 and len(events) == 10
+
+
+def broken_figure():
+    raise RuntimeError("drawing bug")
+
+
+def test_a_figure_that_raises_in_its_process_raises_in_the_caller_with_its_traceback(tmp_path):
+    from isasim.plots.sets import _draw_all
+    builders = [("fine", _timed_figure(tmp_path / "times", 0.0)), ("broken", broken_figure)]
+    with pytest.raises(RuntimeError, match="drawing bug") as raised:
+        _draw_all(builders, tmp_path, 2)
+    assert "broken_figure" in str(raised.value.__cause__)         # (where it was raised, in its process)
+
+
+def test_a_figure_whose_process_dies_is_named(tmp_path):
+    from isasim.plots.sets import _draw_all
+
+    def dies():
+        os._exit(9)
+
+    with pytest.raises(RuntimeError, match="figure gone: its drawing process ended without drawing it"):
+        _draw_all([("fine", _timed_figure(tmp_path / "times", 0.0)), ("gone", dies)], tmp_path, 2)
 
 
 def refused_and_broken(conv):
@@ -548,38 +587,34 @@ def test_a_batch_that_cannot_be_spooled_is_drawn_by_the_job(tmp_path, monkeypatc
 
 
 def test_a_drawing_process_whose_parent_ended_before_it_started_ends_too(tmp_path, monkeypatch):
-    """The drawing processes of a batch end with the process that forked them, also when it was
-    killed between the fork and their start (their parent is then another process): they do not draw
-    on alone, holding the drawing process's pipe (the job would wait for its end for ever)."""
+    """A figure's process ends with the process that forked it, also when that one was killed between
+    the fork and the figure's start (its parent is then another process): it does not draw on alone,
+    holding the drawing process's pipe (the job would wait for its end for ever)."""
     import time
     import isasim.plots.sets as sets
     seen = []
 
-    class Recorder:                                   # the pool: what each process would start with
-        def __init__(self, workers, mp_context=None, initializer=None, initargs=()):
-            seen.append((initializer, initargs))
+    class Recorder:                                   # the fork context: what each figure's process starts with
+        def Pipe(self, duplex=True):
+            return mp.Pipe(duplex)
 
-        def submit(self, fn, *args):
-            from concurrent.futures import Future
-            done = Future()
-            done.set_result((None, ""))
-            return done
+        def Process(self, target, args, name=None):
+            seen.append((target, args))
+            return types.SimpleNamespace(start=lambda: None)
 
-        def shutdown(self, **kwargs):
-            pass
-
-    monkeypatch.setattr(sets, "ProcessPoolExecutor", Recorder)
+    monkeypatch.setattr(sets.mp, "get_context", lambda method: Recorder())
     marker = tmp_path / "drew on alone"
     first = os.fork()
-    if first == 0:                                    # the drawing process: starts a pool, forks, is killed
+    if first == 0:                                    # the drawing process: starts a figure, forks, is killed
         try:
-            sets._draw_all([("a", None), ("b", None)], tmp_path, 2)
-            initializer, initargs = seen[0]
+            sets.Forks(tmp_path).start("a", None)
+            target, args = seen[0]
             me = os.getpid()
-            if os.fork() == 0:                        # its worker, started after its parent ended
+            if os.fork() == 0:                        # the figure's process, started after its parent ended
                 while os.getppid() == me:
                     time.sleep(0.005)
-                initializer(*initargs)
+                _, writer = mp.Pipe(False)            # (its own: the recorded one is closed in the parent)
+                target(writer, *args[1:])
                 marker.write_text("yes")
         finally:
             os._exit(0)

@@ -1,15 +1,15 @@
 """A job's figures drawn by a process of their own while the job goes on (``isasim reproduce``, issue 12).
 
 The job forks one drawing process at its start, before numba loads a kernel. That process
-imports matplotlib, draws the figures whose data exist at the start (the vehicles' maps) itself,
-one at a time (the job is loading its kernel on the other core) until the job sends a batch as
-its data appear (the runs' figures once their runs are done), then what is left with that batch by
-two processes it forks for them (:func:`isasim.plots.sets.write_figures`), each later batch by two
-more, started at once beside those still drawing (no core idles at the end of a batch: docs/MODEL.md
-section 10, ninth part), and at the end gives the job what it drew.  So:
+imports matplotlib and has the figures drawn by processes it forks, one a figure
+(:class:`isasim.plots.sets.Forks`): first those whose data exist at the start (the vehicles' maps),
+one at a time (the job is loading its kernel and running on the other core) until the job sends a
+batch as its data appear (the runs' figures once their runs are done); from then on two at a time,
+each started as one ends, whichever batch it came in (no core idles at the end of a batch:
+docs/MODEL.md section 10, ninth part); at the end it gives the job what was drawn.  So:
 
 * the job's own process never imports matplotlib (about 30 MiB of its peak RSS), and the
-  drawing processes inherit it from the drawing process, imported once;
+  figures' processes inherit it from the drawing process, imported once;
 * the drawing uses the second core while the job runs its simulations one at a time.
 
 A batch is ``(factory, args)``: the name ``"module:function"`` of a function that returns
@@ -22,11 +22,11 @@ SIGTERM or SIGKILL left behind is removed by the next job's (:func:`sweep_spools
 that is already drawn is not drawn again.
 
 What the job gets (:meth:`Drawing.outcomes`) is stem -> ``(paths, note)`` as
-:func:`isasim.plots.sets.write_figures` gives.  A figure that raised in the drawing process
-(other than a skip, ``ValueError``) ends the drawing there: the figures of its batch (with those
-drawn together with it) and of the batches after it are missing from the outcomes, so the job draws them itself and reports
-the error as it would have without this process; a drawing process that died (killed, out of memory) costs only
-that time.  Nothing is started where a fork is not safe or one core is usable
+:func:`isasim.plots.sets.write_figures` gives.  A figure that raised in its process (other than a
+skip, ``ValueError``), or whose process died, ends the drawing there: that figure, those being
+drawn beside it and those not started are missing from the outcomes, so the job draws them itself
+and reports the error as it would have without this process; a drawing process that died (killed,
+out of memory) costs only that time.  Nothing is started where a fork is not safe or one core is usable
 (:func:`drawing_process` yields None): the job draws everything itself, as before.
 """
 from __future__ import annotations
@@ -40,6 +40,7 @@ import re
 import shutil
 import signal
 import tempfile
+from multiprocessing.connection import wait
 from pathlib import Path
 
 from ..interrupts import on_interrupt
@@ -122,7 +123,7 @@ class Drawing:
             self._conn.send((factory, path))
 
     def outcomes(self) -> dict:
-        """stem -> ``(paths, note)`` of every figure drawn, in the order drawn; ends the drawing (no
+        """stem -> ``(paths, note)`` of every figure drawn, in the order first sent; ends the drawing (no
         more batches) and waits for it.  Missing: the figures it could not draw (the module's docstring)."""
         if self._outcomes is None:
             try:
@@ -173,32 +174,27 @@ def sweep_spools(parent=None) -> list:
 def _serve(conn, out_dir, spool, first, parent):
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the job handles Ctrl-C and ends this process
     end_with(parent)
-    from .sets import _draw_all, _start_drawing
-    done, ended, drawings, order = {}, False, [], []   # order: every stem, in the order first sent
+    from .sets import Forks
+    done, order, ended = {}, [], False                # order: every stem, in the order first sent
+    forks = Forks(out_dir)
+    todo = _todo([first], order)
+    # one figure at a time while the job loads its kernel and runs on the other core, until it sends a
+    # batch; from then on two, each started as one ends, whichever batch it came in (no core idles at
+    # the end of a batch: docs/MODEL.md section 10, ninth part)
+    workers = 1
     try:
-        # the first batch one figure at a time (the job is loading its kernel and running on the other
-        # core) until the job sends more
-        todo = _todo([first], order)
-        while todo and not conn.poll():
-            stem, build = next(iter(todo.items()))
-            del todo[stem]
-            done[stem] = _draw_all([(stem, build)], out_dir, 1)[0]
-        while not ended:
-            # a batch, with what is left of the first and what no drawing process has started yet,
-            # goes to two processes of its own, beside those still drawing: no core idles at the
-            # end of a batch (docs/MODEL.md section 10, ninth part)
-            batches, ended = _waiting(conn)
-            for drawing in drawings:
-                todo.update(drawing.take_back())
-            todo.update(_todo(batches, order))
-            if todo:
-                drawings.append(_start_drawing(list(todo.items()), out_dir, None))
-            todo = {}                                 # (the batches' data: the drawing processes have them)
-        for drawing in drawings:
-            done.update(drawing.outcomes())
+        while todo or len(forks) or not ended:
+            while todo and len(forks) < workers:
+                stem = next(iter(todo))
+                forks.start(stem, todo.pop(stem))     # (a started figure's data: its process has them)
+            ready = wait(forks.connections() + ([] if ended else [conn]))
+            if conn in ready:
+                batches, ended = _waiting(conn)
+                todo.update(_todo(batches, order))
+                workers = 2
+            done.update(forks.finished(ready))
     except Exception:                                 # noqa: BLE001 - drawn again, and reported, by the job
-        for drawing in drawings:
-            drawing.stop()
+        forks.stop()
     with contextlib.suppress(OSError):
         if not ended:                                 # (stopped by an error: wait for the job's end)
             with contextlib.suppress(EOFError):

@@ -1,11 +1,12 @@
 """Which figures are drawn for a reproduce job and for a single run, their captions, and writing them."""
 from __future__ import annotations
 
-import itertools
+import gc
 import multiprocessing as mp
 import os
 import signal
-from concurrent.futures import ProcessPoolExecutor
+import traceback
+from multiprocessing.connection import wait
 from pathlib import Path
 
 from ..interrupts import on_interrupt
@@ -117,8 +118,8 @@ def write_figures(builders, out_dir, log=None, workers=None, drawn=None) -> dict
 
     A figure whose data do not allow it (e.g. no regenerative braking for Fig. 12) is
     skipped with a note to ``log``.  With ``workers`` > 1 (default: the machine's cores, at
-    most 2) and where processes can be forked, the figures are drawn by that many forked
-    processes, which inherit the results and matplotlib already imported (drawing is most
+    most 2) and where processes can be forked, the figures are drawn by forked processes, one a
+    figure and that many at once, which inherit the results and matplotlib already imported (drawing is most
     of ``isasim reproduce``'s time, issue 12); the files and the notes are the same as drawn
     in turn, in the builders' order.  ``drawn``: stem -> ``(paths, note)`` of figures already drawn
     (by a :mod:`isasim.plots.drawing` process), taken as they are.
@@ -130,103 +131,125 @@ def write_figures(builders, out_dir, log=None, workers=None, drawn=None) -> dict
 
 
 def _draw_all(builders, out_dir, workers) -> list:
-    """``[(paths, note)]`` of :func:`_draw_one` for each builder, in turn or by forked processes."""
-    return [outcome for _, outcome in _start_drawing(builders, out_dir, workers).outcomes()]
+    """``[(paths, note)]`` of :func:`_draw_one` for each builder: in turn, or by forked processes, one a
+    figure and at most ``workers`` at once (default: the machine's cores, at most 2)."""
+    workers = min(2, usable_cores()) if workers is None else workers
+    if not (workers > 1 and len(builders) > 1 and "fork" in mp.get_all_start_methods()):
+        return [_draw_one(stem, build, out_dir) for stem, build in builders]
+    forks, queue, outcomes = Forks(out_dir), list(builders), {}
+    try:
+        with on_interrupt(forks.stop):
+            while queue or len(forks):
+                while queue and len(forks) < workers:
+                    forks.start(*queue.pop(0))
+                outcomes.update(forks.finished(wait(forks.connections())))
+    except BaseException:
+        forks.stop()
+        raise
+    return [outcomes[stem] for stem, _ in builders]
 
 
-class _Drawn:
-    """Figures drawn in turn (:func:`_start_drawing`): their outcomes, already there."""
+class Forks:
+    """Figures drawn by forked processes, one a figure (:func:`_draw_forked`), each started and reaped
+    by the calling thread: no pool and no thread, so that no process is forked beside a running thread
+    (whose locks the child would inherit held), and the caller can wait for a figure and for anything
+    else at once (:func:`multiprocessing.connection.wait` of :meth:`connections` and its own)."""
 
-    def __init__(self, outcomes):
-        self._outcomes = outcomes
+    def __init__(self, out_dir):
+        self._out_dir, self._running = str(out_dir), {}     # reader -> (stem, process)
 
-    def outcomes(self) -> list:
-        return self._outcomes
+    def __len__(self) -> int:
+        return len(self._running)
 
-    def take_back(self) -> list:
-        return []
+    def start(self, stem, build) -> None:
+        """Fork a process that draws ``build()`` into ``out_dir/stem.*`` and sends its outcome."""
+        ctx = mp.get_context("fork")
+        reader, writer = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_draw_forked, args=(writer, stem, build, self._out_dir, os.getpid()),
+                           name=f"isasim-draw-{stem}")
+        # the child's garbage collections leave what it inherits alone (its pages are not copied to
+        # mark them: 0.25 s of system time in `isasim reproduce`'s eleven figures, measured); this
+        # process collects as before
+        gc.freeze()
+        try:
+            proc.start()
+        except BaseException:
+            reader.close()
+            raise
+        finally:
+            gc.unfreeze()
+            writer.close()                  # (the child's copy stays open: its end is this one's EOF)
+        self._running[reader] = (stem, proc)
 
-    def stop(self) -> None:
-        pass
+    def connections(self) -> list:
+        """What :func:`multiprocessing.connection.wait` waits on: each is ready once its figure's
+        process has sent the outcome or ended."""
+        return list(self._running)
 
-
-class _Drawing:
-    """Figures being drawn by forked processes (:func:`_start_drawing`)."""
-
-    def __init__(self, pool, builders):
-        self._pool, self._builders, self._futures = pool, builders, []
+    def finished(self, ready) -> list:
+        """``[(stem, (paths, note))]`` of the figures whose connections are in ``ready`` (anything else
+        in it is ignored); raises what a figure raised, or RuntimeError for a process that ended
+        without an outcome (killed, out of memory)."""
+        out = []
+        for reader in ready:
+            if reader not in self._running:
+                continue
+            stem, proc = self._running.pop(reader)
+            try:
+                kind, value, text = reader.recv()
+            except EOFError:
+                kind, value, text = "ended", None, ""
+            finally:
+                reader.close()
+            proc.join()
+            if kind == "drawn":
+                out.append((stem, value))
+            elif kind == "raised":
+                raise value from _ChildTraceback(text)
+            else:
+                raise RuntimeError(f"figure {stem}: its drawing process ended without drawing it "
+                                   f"(exit code {proc.exitcode})")
+        return out
 
     def stop(self) -> None:
         """End the drawing processes now (a Ctrl-C, a failed figure): none outlives the job holding
         its output streams or writing into a directory being removed."""
-        for proc in list((getattr(self._pool, "_processes", None) or {}).values()):
+        for reader, (_, proc) in list(self._running.items()):
             proc.kill()
-
-    def take_back(self) -> list:
-        """The builders no process has started (nor been handed), taken back to be drawn elsewhere."""
-        return [builder for builder, future in zip(self._builders, self._futures) if future.cancel()]
-
-    def outcomes(self) -> list:
-        """``[(stem, (paths, note))]`` of the builders not taken back, in their order, once all are
-        drawn; the processes then end."""
-        try:
-            with on_interrupt(self.stop):
-                outcomes = [(stem, future.result()) for (stem, _), future in zip(self._builders, self._futures)
-                            if not future.cancelled()]
-        except BaseException:
-            self.stop()
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        self._pool.shutdown(wait=True)
-        return outcomes
+            proc.join()
+            reader.close()
+        self._running.clear()
 
 
-def _start_drawing(builders, out_dir, workers):
-    """Start drawing ``builders``: by ``workers`` forked processes (default: the machine's cores, at
-    most 2) where processes can be forked, else in turn now.  Returns what gives the outcomes
-    (``outcomes()``, which waits), takes back the builders not started (``take_back()``) and ends
-    the drawing (``stop()``).  Drawings started one after the other go on side by side
-    (:mod:`isasim.plots.drawing`: a batch that comes while another is drawn)."""
-    workers = min(2, usable_cores()) if workers is None else workers
-    if not (workers > 1 and len(builders) > 1 and "fork" in mp.get_all_start_methods()):
-        return _Drawn([(stem, _draw_one(stem, build, out_dir)) for stem, build in builders])
-    key = next(_KEYS)
-    _PENDING[key] = builders
-    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_ignore_sigint,
-                               initargs=(os.getpid(),))
-    drawing = _Drawing(pool, list(builders))
+class _ChildTraceback(Exception):
+    """The cause given to an exception raised in a figure's process: the traceback there (its text)."""
+
+    def __str__(self):
+        return "\n" + self.args[0]
+
+
+def _draw_forked(writer, stem, build, out_dir, parent):
+    """A figure's process: :func:`_draw_one`; its outcome, or what it raised, sent to ``writer``."""
+    _ignore_sigint(parent)
     try:
-        with on_interrupt(drawing.stop):
-            # (the processes are forked at the first submit, with the builders)
-            drawing._futures.extend(pool.submit(_draw, key, i, str(out_dir)) for i in range(len(builders)))
-    except BaseException:
-        drawing.stop()
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    finally:
-        del _PENDING[key]
-    return drawing
-
-
-#: The builders forked drawing processes read, by drawing (set by :func:`_start_drawing` before forking).
-_PENDING: dict = {}
-_KEYS = itertools.count()
+        message = ("drawn", _draw_one(stem, build, out_dir), "")
+    except BaseException as exc:                      # noqa: BLE001 - raised again where it was asked for
+        message = ("raised", exc, traceback.format_exc())
+    try:
+        writer.send(message)
+    except Exception:                                 # noqa: BLE001 - an exception that cannot be pickled
+        writer.send(("raised", RuntimeError(f"figure {stem}: {message[1]!r}"), message[2]))
+    writer.close()
 
 
 def _ignore_sigint(parent):
-    """A drawing process leaves Ctrl-C to the job, which ends it (:func:`write_figures`), and ends with
+    """A figure's process leaves Ctrl-C to the job, which ends it (:func:`write_figures`), and ends with
     the process that started it, ``parent`` (Linux).  Its PID is taken before the fork: one that
     ended before this runs (killed: a Ctrl-C, a failed figure) has left this process to another
-    parent, whose end ``os.getppid()`` would have waited for, and the process, fed the builders
-    already queued, drew on alone and held its parent's pipes open (the job's drawing process's
-    pipe: its end never came)."""
+    parent, whose end ``os.getppid()`` would have waited for, and the process drew on alone and held
+    its parent's pipes open (the job's drawing process's pipe: its end never came)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     end_with(parent)
-
-
-def _draw(key, index, out_dir):
-    stem, build = _PENDING[key][index]
-    return _draw_one(stem, build, out_dir)
 
 
 def _draw_one(stem, build, out_dir):

@@ -495,6 +495,137 @@ def test_a_figure_whose_process_dies_is_named(tmp_path):
         _draw_all([("fine", _timed_figure(tmp_path / "times", 0.0)), ("gone", dies)], tmp_path, 2)
 
 
+class TwoArgumentError(Exception):
+    """An exception that pickles but does not unpickle (its __init__ takes more than its args)."""
+
+    def __init__(self, field, reason):
+        super().__init__(f"{field}: {reason}")
+
+
+def unpicklable_failure():
+    raise TwoArgumentError("soc", "all NaN")
+
+
+def test_an_exception_that_does_not_unpickle_still_names_the_figure_and_its_error(tmp_path):
+    from isasim.plots.sets import _draw_all
+    with pytest.raises(RuntimeError, match=r"figure odd: TwoArgumentError\('soc: all NaN'\)") as raised:
+        _draw_all([("fine", _timed_figure(tmp_path / "times", 0.0)), ("odd", unpicklable_failure)], tmp_path, 2)
+    assert "unpicklable_failure" in str(raised.value.__cause__)
+    assert mp.active_children() == []                            # (each figure's process joined)
+
+
+def test_outcomes_that_come_with_a_failure_are_kept(tmp_path):
+    """Two figures' processes done at once, the failed one read first: the other's outcome is kept."""
+    import time
+    from multiprocessing.connection import wait
+    from isasim.plots.sets import Forks
+    forks = Forks(tmp_path)
+    forks.start("failed", broken_figure)
+    forks.start("drawn", _timed_figure(tmp_path / "times", 0.0))
+    readers = forks.connections()
+    deadline = time.monotonic() + 30
+    while len(wait(readers, 0.05)) < 2 and time.monotonic() < deadline:
+        pass
+    outcomes = {}
+    with pytest.raises(RuntimeError, match="drawing bug"):
+        forks.finished(readers, outcomes)
+    assert list(outcomes) == ["drawn"] and (tmp_path / "drawn.png").is_file()
+
+
+def test_forking_a_figure_leaves_this_process_s_garbage_collection_as_it_was(tmp_path):
+    """The child freezes what it inherits, not this process: a young garbage cycle here is collected
+    by a young collection, and an application's own frozen objects stay frozen."""
+    import gc
+    import weakref
+    from isasim.plots.sets import _draw_all
+
+    class Cycle:
+        pass
+
+    gc.collect()
+    gc.disable()
+    try:
+        gc.freeze()
+        frozen = gc.get_freeze_count()
+        garbage = Cycle()
+        garbage.itself = garbage
+        alive = weakref.ref(garbage)
+        del garbage
+        _draw_all([(f"f{i}", _timed_figure(tmp_path / "times", 0.0)) for i in range(2)], tmp_path, 2)
+        assert gc.get_freeze_count() == frozen
+        gc.collect(0)
+        assert alive() is None
+    finally:
+        gc.unfreeze()
+        gc.enable()
+
+
+def test_figures_are_drawn_in_turn_beside_another_thread_or_when_a_fork_is_refused(tmp_path, monkeypatch):
+    """A fork beside a running thread may hang the child on a lock the thread held; a refused fork
+    (a process limit) leaves the figures to this process: drawn in turn, the same files."""
+    import threading
+    from isasim.plots.sets import Forks, _draw_all
+    pids = tmp_path / "pids"
+
+    def figure(i):
+        def build():
+            with open(pids, "a") as fh:
+                fh.write(f"{os.getpid()}\n")
+            return _timed_figure(tmp_path / "times", 0.0)()
+        return (f"f{i}", build)
+
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        _draw_all([figure(i) for i in range(3)], tmp_path / "threads", 2)
+    finally:
+        stop.set()
+        thread.join()
+    assert set(pids.read_text().split()) == {str(os.getpid())}
+    pids.unlink()
+    started = Forks.start
+
+    def refused_after_one(self, stem, build):
+        if len(self):
+            raise BlockingIOError(11, "Resource temporarily unavailable")
+        started(self, stem, build)
+
+    monkeypatch.setattr(Forks, "start", refused_after_one)
+    outcomes = _draw_all([figure(i) for i in range(3)], tmp_path / "refused", 2)
+    assert [paths[0].rsplit("/", 1)[1] for paths, _ in outcomes] == ["f0.png", "f1.png", "f2.png"]
+    assert len(set(pids.read_text().split())) == 2                # f0 forked, f1 and f2 drawn here
+
+
+def endless_figure(out_dir):
+    """A batch of one figure that writes files into ``out_dir`` until its process is ended."""
+    def build():
+        from pathlib import Path
+        n = 0
+        while True:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            (Path(out_dir) / f"tick{n % 10}").write_text("x")
+            n += 1
+    return [("endless", build)]
+
+
+def test_an_ended_drawing_leaves_no_process_writing(tmp_path):
+    """At a Ctrl-C the job ends its drawing process and then removes its staging directory: by then no
+    figure's process may be left to write into it (one recreated it)."""
+    import shutil
+    import time
+    from isasim.plots.drawing import drawing_process
+    out = tmp_path / "staging"
+    with drawing_process(tmp_path / "figures", f"{__name__}:endless_figure", str(out)) as d:
+        deadline = time.monotonic() + 30
+        while not (out / "tick0").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        d.kill()                                               # (what the Ctrl-C's clean-up calls)
+        shutil.rmtree(out)
+        time.sleep(0.3)
+        assert not out.exists()
+
+
 def refused_and_broken(conv):
     """A batch of three: a skip, a figure that raises, and one after it."""
     from isasim.plots.sets import run_builders

@@ -40,6 +40,7 @@ import re
 import shutil
 import signal
 import tempfile
+import time
 from multiprocessing.connection import wait
 from pathlib import Path
 
@@ -80,24 +81,24 @@ def drawing_process(out_dir, factory: str, *args):
         return
     drawing = Drawing(proc, here, spool)
 
-    def end():
-        if proc.is_alive():
-            proc.kill()
-
     def end_at_interrupt():                # (the command line's Ctrl-C ends the process without finally blocks)
-        end()
+        drawing.kill()
         shutil.rmtree(spool, ignore_errors=True)
 
     try:
         with on_interrupt(end_at_interrupt):
             yield drawing
     except BaseException:
-        end()
+        drawing.kill()
         raise
     finally:
         drawing.outcomes()                 # (at once after a kill: its pipe is closed)
         here.close()
         shutil.rmtree(spool, ignore_errors=True)
+
+
+#: How long :meth:`Drawing.kill` waits for the figures' processes to end [s] (they end at once).
+END_WAIT_S = 2.0
 
 
 class Drawing:
@@ -121,6 +122,19 @@ class Drawing:
             return
         with contextlib.suppress(OSError):          # (a process that died: its figures are drawn by the job)
             self._conn.send((factory, path))
+
+    def kill(self) -> None:
+        """End the drawing now, and wait (at most :data:`END_WAIT_S`) until none of its processes is
+        left: the figures' processes end with the drawing process (``PR_SET_PDEATHSIG``), and its
+        pipe's end comes once the last of them has gone.  So none writes into a directory the job
+        removes next (a Ctrl-C's staging directory: a figure's process recreated it)."""
+        if self._proc.is_alive():
+            self._proc.kill()
+        self._proc.join()
+        deadline = time.monotonic() + END_WAIT_S
+        with contextlib.suppress(EOFError, OSError):
+            while wait([self._conn], max(0.0, deadline - time.monotonic())):
+                self._conn.recv()
 
     def outcomes(self) -> dict:
         """stem -> ``(paths, note)`` of every figure drawn, in the order first sent; ends the drawing (no
@@ -192,8 +206,8 @@ def _serve(conn, out_dir, spool, first, parent):
                 batches, ended = _waiting(conn)
                 todo.update(_todo(batches, order))
                 workers = 2
-            done.update(forks.finished(ready))
-    except Exception:                                 # noqa: BLE001 - drawn again, and reported, by the job
+            forks.finished(ready, done)
+    except BaseException:                             # noqa: BLE001 - drawn again, and reported, by the job
         forks.stop()
     with contextlib.suppress(OSError):
         if not ended:                                 # (stopped by an error: wait for the job's end)

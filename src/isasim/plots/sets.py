@@ -4,13 +4,14 @@ from __future__ import annotations
 import gc
 import multiprocessing as mp
 import os
+import pickle
 import signal
 import traceback
 from multiprocessing.connection import wait
 from pathlib import Path
 
 from ..interrupts import on_interrupt
-from ..simulation.warm import end_with, usable_cores
+from ..simulation.warm import end_with, forks_safely, usable_cores
 from ._common import is_hybrid
 from .captions import CAPTIONS, OPTIMAL_CAPTIONS, OPTIMAL_STEMS, REPRODUCE_STEMS, figure_files
 from .drawing import written
@@ -118,8 +119,9 @@ def write_figures(builders, out_dir, log=None, workers=None, drawn=None) -> dict
 
     A figure whose data do not allow it (e.g. no regenerative braking for Fig. 12) is
     skipped with a note to ``log``.  With ``workers`` > 1 (default: the machine's cores, at
-    most 2) and where processes can be forked, the figures are drawn by forked processes, one a
-    figure and that many at once, which inherit the results and matplotlib already imported (drawing is most
+    most 2) and where processes can be forked safely, the figures are drawn by forked processes, one a
+    figure and that many at once (a single figure to draw is drawn here), which inherit the results
+    and matplotlib already imported (drawing is most
     of ``isasim reproduce``'s time, issue 12); the files and the notes are the same as drawn
     in turn, in the builders' order.  ``drawn``: stem -> ``(paths, note)`` of figures already drawn
     (by a :mod:`isasim.plots.drawing` process), taken as they are.
@@ -132,20 +134,30 @@ def write_figures(builders, out_dir, log=None, workers=None, drawn=None) -> dict
 
 def _draw_all(builders, out_dir, workers) -> list:
     """``[(paths, note)]`` of :func:`_draw_one` for each builder: in turn, or by forked processes, one a
-    figure and at most ``workers`` at once (default: the machine's cores, at most 2)."""
+    figure and at most ``workers`` at once (default: the machine's cores, at most 2), where a fork is
+    safe (:func:`~isasim.simulation.warm.forks_safely`: no other thread running); those a refused fork
+    (a process limit) leaves are drawn in turn."""
     workers = min(2, usable_cores()) if workers is None else workers
-    if not (workers > 1 and len(builders) > 1 and "fork" in mp.get_all_start_methods()):
+    if not (workers > 1 and len(builders) > 1 and forks_safely()):
         return [_draw_one(stem, build, out_dir) for stem, build in builders]
     forks, queue, outcomes = Forks(out_dir), list(builders), {}
     try:
         with on_interrupt(forks.stop):
             while queue or len(forks):
                 while queue and len(forks) < workers:
-                    forks.start(*queue.pop(0))
-                outcomes.update(forks.finished(wait(forks.connections())))
+                    try:
+                        forks.start(*queue[0])
+                    except OSError:                   # the fork refused: the rest here, once these are done
+                        workers = 0
+                        break
+                    queue.pop(0)
+                if not len(forks):
+                    break
+                forks.finished(wait(forks.connections()), outcomes)
     except BaseException:
         forks.stop()
         raise
+    outcomes.update((stem, _draw_one(stem, build, out_dir)) for stem, build in queue)
     return [outcomes[stem] for stem, _ in builders]
 
 
@@ -167,17 +179,12 @@ class Forks:
         reader, writer = ctx.Pipe(duplex=False)
         proc = ctx.Process(target=_draw_forked, args=(writer, stem, build, self._out_dir, os.getpid()),
                            name=f"isasim-draw-{stem}")
-        # the child's garbage collections leave what it inherits alone (its pages are not copied to
-        # mark them: 0.25 s of system time in `isasim reproduce`'s eleven figures, measured); this
-        # process collects as before
-        gc.freeze()
         try:
             proc.start()
         except BaseException:
             reader.close()
             raise
         finally:
-            gc.unfreeze()
             writer.close()                  # (the child's copy stays open: its end is this one's EOF)
         self._running[reader] = (stem, proc)
 
@@ -186,11 +193,11 @@ class Forks:
         process has sent the outcome or ended."""
         return list(self._running)
 
-    def finished(self, ready) -> list:
-        """``[(stem, (paths, note))]`` of the figures whose connections are in ``ready`` (anything else
-        in it is ignored); raises what a figure raised, or RuntimeError for a process that ended
-        without an outcome (killed, out of memory)."""
-        out = []
+    def finished(self, ready, outcomes: dict) -> None:
+        """Put into ``outcomes`` stem -> ``(paths, note)`` of the figures whose connections are in
+        ``ready`` (anything else in it is ignored); then raise what the first of the others raised, or
+        RuntimeError for a process that ended without an outcome (killed, out of memory)."""
+        failure = None
         for reader in ready:
             if reader not in self._running:
                 continue
@@ -199,17 +206,19 @@ class Forks:
                 kind, value, text = reader.recv()
             except EOFError:
                 kind, value, text = "ended", None, ""
+            except Exception as exc:                  # noqa: BLE001 - a message that does not unpickle
+                kind, value, text = "raised", RuntimeError(f"figure {stem}: its outcome could not be read "
+                                                           f"({type(exc).__name__}: {exc})"), ""
             finally:
                 reader.close()
-            proc.join()
+                proc.join()
             if kind == "drawn":
-                out.append((stem, value))
-            elif kind == "raised":
-                raise value from _ChildTraceback(text)
-            else:
-                raise RuntimeError(f"figure {stem}: its drawing process ended without drawing it "
-                                   f"(exit code {proc.exitcode})")
-        return out
+                outcomes[stem] = value
+            elif failure is None:
+                failure = (value, _ChildTraceback(text)) if kind == "raised" else (RuntimeError(
+                    f"figure {stem}: its drawing process ended without drawing it (exit code {proc.exitcode})"), None)
+        if failure is not None:
+            raise failure[0] from failure[1]
 
     def stop(self) -> None:
         """End the drawing processes now (a Ctrl-C, a failed figure): none outlives the job holding
@@ -230,24 +239,30 @@ class _ChildTraceback(Exception):
 
 def _draw_forked(writer, stem, build, out_dir, parent):
     """A figure's process: :func:`_draw_one`; its outcome, or what it raised, sent to ``writer``."""
+    # its garbage collections leave what it inherits alone (their pages are not copied to mark them:
+    # 0.1-0.25 s of system time over `isasim reproduce`'s eleven figures, measured)
+    gc.freeze()
     _ignore_sigint(parent)
     try:
         message = ("drawn", _draw_one(stem, build, out_dir), "")
     except BaseException as exc:                      # noqa: BLE001 - raised again where it was asked for
         message = ("raised", exc, traceback.format_exc())
     try:
-        writer.send(message)
-    except Exception:                                 # noqa: BLE001 - an exception that cannot be pickled
-        writer.send(("raised", RuntimeError(f"figure {stem}: {message[1]!r}"), message[2]))
+        data = pickle.dumps(message)
+        pickle.loads(data)                            # (an exception that pickles may not unpickle)
+    except Exception:                                 # noqa: BLE001 - then its type, message and traceback
+        data = pickle.dumps(("raised", RuntimeError(f"figure {stem}: {message[1]!r}"), message[2]))
+    writer.send_bytes(data)
     writer.close()
 
 
 def _ignore_sigint(parent):
-    """A figure's process leaves Ctrl-C to the job, which ends it (:func:`write_figures`), and ends with
-    the process that started it, ``parent`` (Linux).  Its PID is taken before the fork: one that
-    ended before this runs (killed: a Ctrl-C, a failed figure) has left this process to another
-    parent, whose end ``os.getppid()`` would have waited for, and the process drew on alone and held
-    its parent's pipes open (the job's drawing process's pipe: its end never came)."""
+    """A figure's process leaves Ctrl-C to the process that started it, ``parent``, and ends with it
+    (Linux): the job ends its figures' processes (:class:`Forks`), and the drawing process's end
+    theirs.  The parent's PID is taken before the fork: a parent that ended before this runs (killed
+    at a Ctrl-C) has left this process to another one, whose end ``os.getppid()`` would have waited
+    for, and the process drew on alone and held its parent's pipes open (the job's drawing process's
+    pipe: its end never came)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     end_with(parent)
 

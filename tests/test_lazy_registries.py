@@ -2,8 +2,8 @@
 
 numba's cache read first refreshes its target context: every typing and lowering registry, among them
 numba.np.arraymath, which imports scipy.linalg.  isasim._jit.load reads a kernel with only what its
-machine code calls (the reference-counting runtime's and the hash secret's symbols); numba's compiler
-refreshes the context itself before anything is compiled.  ``ISASIM_EAGER_REGISTRIES=1`` keeps
+machine code calls (the reference-counting runtime's, the hash secret's and any numba extension's
+symbols); numba's compiler refreshes the context itself before anything is compiled.  ``ISASIM_EAGER_REGISTRIES=1`` keeps
 numba's way."""
 import os
 import subprocess

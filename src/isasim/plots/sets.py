@@ -215,7 +215,7 @@ class Forks:
             if kind == "drawn":
                 outcomes[stem] = value
             elif failure is None:
-                failure = (value, _ChildTraceback(text)) if kind == "raised" else (RuntimeError(
+                failure = (value, _ChildTraceback(text) if text else None) if kind == "raised" else (RuntimeError(
                     f"figure {stem}: its drawing process ended without drawing it (exit code {proc.exitcode})"), None)
         if failure is not None:
             raise failure[0] from failure[1]

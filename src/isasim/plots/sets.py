@@ -214,9 +214,11 @@ class Forks:
                 proc.join()
             if kind == "drawn":
                 outcomes[stem] = value
+            elif failure is None and kind == "raised":
+                failure = (value, _ChildTraceback(text) if text else None)
             elif failure is None:
-                failure = (value, _ChildTraceback(text) if text else None) if kind == "raised" else (RuntimeError(
-                    f"figure {stem}: its drawing process ended without drawing it (exit code {proc.exitcode})"), None)
+                failure = (RuntimeError(f"figure {stem}: its drawing process ended without drawing it "
+                                        f"(exit code {proc.exitcode})"), None)
         if failure is not None:
             raise failure[0] from failure[1]
 

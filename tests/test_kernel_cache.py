@@ -56,8 +56,10 @@ def test_an_edited_component_changes_the_kernel_name(monkeypatch):
     """numba's cache sees only kernel.py: the package's compiled sources are in the digest."""
     from isasim.components.driver import driver_pedals
     from isasim.strategies.base import decide_none
+    from isasim import _jit
     before = kernel._package_digest()
     monkeypatch.setattr(kernel, "_PACKAGE", [])
+    monkeypatch.setattr(_jit, "_SOURCES", [])
     real = kernel.Path.read_bytes
     monkeypatch.setattr(kernel.Path, "read_bytes",
                         lambda self: real(self) + (b"# edited" if self.name == "engine.py" else b""))

@@ -70,15 +70,44 @@ whole start-up, only the symbols its machine code calls (:func:`_lazy_registries
 fresh process 0.35-0.40 -> 0.07-0.08 s; ``ISASIM_EAGER_REGISTRIES=1`` keeps numba's way.
 """
 import functools
+import hashlib
 import os
 import threading
 import weakref
+from pathlib import Path
 
 #: Per thread: how deep inside :func:`plain` calls this thread is (compiled functions then run as Python).
 _PLAIN = threading.local()
 
 def _set(name) -> bool:
     return os.environ.get(name, "0") not in ("", "0", "false", "False")
+
+
+#: The package's files (globs under its folder) that compiled code is made of: every file with a
+#: compiled function, and the modules whose constants compiled functions read (numba freezes a
+#: global's value into the machine code).  tests/test_cache_stamp.py fails when a file with a
+#: compiled function is left out.
+COMPILED_SOURCES = ("components/*.py", "strategies/*.py", "optimal/*.py", "simulation/kernel.py",
+                    "simulation/qs_kernel.py", "simulation/bench.py", "simulation/books.py",
+                    "simulation/schedule.py", "simulation/plant.py", "interp.py", "units.py", "_jit.py",
+                    "_typing_memo.py")
+
+#: The package's folder (resolved), and the digest of its compiled sources once computed.
+PACKAGE_ROOT = Path(__file__).resolve().parent
+_SOURCES = []
+
+
+def sources_digest() -> str:
+    """A digest of the names and bytes of the package's :data:`COMPILED_SOURCES`, computed once a
+    process (about 2 ms): the stamp of every isasim function in numba's disk cache carries it
+    (:func:`_stamp_with_sources`), and the kernels' names (:func:`isasim.simulation.kernel.kernel_for`)."""
+    if not _SOURCES:
+        h = hashlib.sha1()
+        for pattern in COMPILED_SOURCES:
+            for path in sorted(PACKAGE_ROOT.glob(pattern)):
+                h.update(path.relative_to(PACKAGE_ROOT).as_posix().encode() + b"\0" + path.read_bytes())
+        _SOURCES.append(h.hexdigest()[:16])
+    return _SOURCES[0]
 
 
 #: Plain Python everywhere: ``ISASIM_NO_JIT=1``, or numba's own switch ``NUMBA_DISABLE_JIT=1`` (under
@@ -125,6 +154,36 @@ else:
             return whole
 
         _wrap_once(IndexDataCacheFile, "save", wrapper_of)
+
+    #: numba's cache files of a source file -> whether the file is in isasim's folder.
+    _IN_PACKAGE: dict = {}
+
+    def _stamp_with_sources():
+        """Let numba's disk cache of an isasim function go stale with any of the package's compiled
+        sources, not only with the function's own file.
+
+        numba stamps a cached function with a hash of its own source file, and a compiled
+        function holds the code of the functions it calls: ``battery.open_circuit_voltage``,
+        read from the cache after an edit of ``interp.interp1``, ran the old interpolation, and
+        so did every function (the kernels among them) linking it; an edited engine left the
+        strategy's cached BSFC look-ups on the old map.  The stamp of a function in isasim's
+        folder is therefore numba's with :func:`sources_digest`: an edit to a compiled source
+        compiles every isasim function anew once (numba rewrites each index it finds stale).
+        Functions outside the package keep numba's stamp."""
+        from numba.core.caching import _SourceFileBackedLocatorMixin
+
+        def in_package(py_file) -> bool:
+            if py_file not in _IN_PACKAGE:
+                _IN_PACKAGE[py_file] = Path(py_file).resolve().is_relative_to(PACKAGE_ROOT)
+            return _IN_PACKAGE[py_file]
+
+        def wrapper_of(stamp):
+            def with_sources(self):
+                own = stamp(self)
+                return (own, sources_digest()) if in_package(self._py_file) else own
+            return with_sources
+
+        _wrap_once(_SourceFileBackedLocatorMixin, "get_source_stamp", wrapper_of)
 
     from ._typing_memo import install as _install_typing_memo
     _install_typing_memo()       # numba's typing of operators on plain numbers, memoized (its docstring)
@@ -207,7 +266,7 @@ else:
 
         _wrap_once(Cache, "load_overload", wrapper_of)
 
-    for _install in (_whole_cache_writes, _skip_function_passes, _lazy_registries):
+    for _install in (_stamp_with_sources, _whole_cache_writes, _skip_function_passes, _lazy_registries):
         try:
             _install()
         except (ImportError, AttributeError):  # numba's internals changed: numba's own writes, passes

@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import NO_JIT, jit
+from .._jit import NO_JIT, jit, sources_digest
 from ..components import battery as bat
 from ..components import engine as eng
 from ..components import isa as isa_m
@@ -538,10 +538,7 @@ def compiled_for(loop, args) -> bool:
 
 _KERNELS = {}     # digest -> compiled loop
 _DIGESTS = {}     # function object -> digest of its source (a redefined function is a new object)
-_PACKAGE = []     # digest of the package's compiled sources, computed once
-#: The sources whose code the compiled loop contains (relative to the package folder).
-COMPILED_SOURCES = ("components/*.py", "simulation/kernel.py", "simulation/books.py", "simulation/schedule.py",
-                    "simulation/plant.py", "strategies/*.py", "interp.py", "_jit.py", "units.py")
+_PACKAGE = []     # digest of the package's compiled sources and numba's version, computed once
 
 
 def _code_bytes(code) -> bytes:
@@ -566,17 +563,11 @@ def _source_digest(fn) -> str:
 
 
 def _package_digest() -> str:
-    """A digest of every package source compiled into the loop, and of the numba version.
-
-    numba's disk cache checks only the file of the function it caches (kernel.py): an edited
-    component would otherwise leave a stale loop on disk."""
+    """A digest of every package source compiled into the loop (:data:`isasim._jit.COMPILED_SOURCES`)
+    and of the numba version: the kernels' names carry it, so an edited component or another numba
+    gets a new kernel in this process and on disk (numba's cache index of a kernel sees kernel.py)."""
     if not _PACKAGE:
-        root = Path(__file__).resolve().parents[1]
-        h = hashlib.sha1(_numba_version().encode())
-        for pattern in COMPILED_SOURCES:
-            for path in sorted(root.glob(pattern)):
-                h.update(path.name.encode() + path.read_bytes())
-        _PACKAGE.append(h.hexdigest()[:10])
+        _PACKAGE.append(hashlib.sha1((_numba_version() + sources_digest()).encode()).hexdigest()[:10])
     return _PACKAGE[0]
 
 
@@ -613,7 +604,7 @@ def kernel_for(decide_fn, pedal_fn):
 
     Each pair gets its own copy of :func:`_loop` whose globals ``decide`` and
     ``pedal_source`` are those functions, named after them and a digest of their source
-    and of the package sources compiled into the loop (:data:`COMPILED_SOURCES`) and the
+    and of the package sources compiled into the loop (:data:`isasim._jit.COMPILED_SOURCES`) and the
     numba version, so that numba caches one kernel per pair on disk, and a changed
     function (a strategy redefined in a notebook) or an edited component gets a new kernel,
     in this process and on disk; a cache index written by another version (whose types may

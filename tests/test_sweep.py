@@ -229,6 +229,28 @@ def test_a_sampled_whole_number_option_is_rounded():
     assert all(isinstance(p["strategy.n_levels"], int) and isinstance(p["strategy.s"], float) for p in points)
 
 
+def test_a_sampled_option_takes_only_the_values_its_strategy_accepts():
+    """ECMS's n_levels is odd (zero torque a candidate): rounded to the nearest whole number, about
+    half of a sample's variants failed with "expected an odd integer".  It is now the nearest odd one
+    inside the range (whose ends here are even); a range that holds none is refused when the spec is
+    read, as is a whole-number range with no whole number in it."""
+    from isasim.strategies import EcmsStrategy
+    spec = load_spec({"sweep": {"vehicles": ["hmmwv-isa"], "cycles": ["udds"], "strategy": "ecms"},
+                      "sample": {"n": 64, "strategy.n_levels": [10, 60], "strategy.s": [1, 3]}})
+    levels = [p["strategy.n_levels"] for p in design_points(spec)]
+    assert all(isinstance(n, int) and n % 2 == 1 and 11 <= n <= 59 for n in levels)
+    assert len(set(levels)) > 15                                     # spread over the range, not clamped
+    assert all(EcmsStrategy(n_levels=n).n_levels == n for n in levels)
+    with pytest.raises(InputError, match=r'\[sample\] "strategy.n_levels": \[20, 20.5\]: the range holds none of '
+                                         r"the values it takes \(odd whole numbers\)$"):
+        load_spec({"sweep": {"vehicles": ["hmmwv-isa"], "cycles": ["udds"], "strategy": "ecms"},
+                   "sample": {"n": 4, "strategy.n_levels": [20, 20.5]}})
+    with pytest.raises(InputError, match=r'\[sample\] "battery.modules": \[15.2, 15.8\]: the range holds none of '
+                                         r"the values it takes \(whole numbers\)$"):
+        load_spec({"sweep": {"vehicles": ["hmmwv-isa"], "cycles": ["udds"]},
+                   "sample": {"n": 4, "battery.modules": [15.2, 15.8]}})
+
+
 def test_a_directory_whose_batches_mixed_types_is_named_with_its_column(tmp_path):
     """A sweep run before the option types were checked ("strategy.regen" = [true, 0.5]) wrote a bool
     column in one batch file and a float one in another: load_sweep raised pyarrow's ArrowTypeError

@@ -167,6 +167,8 @@ class EcmsStrategy(PaperFunctions):
 
     name = "ecms"
     decide = staticmethod(decide_ecms)
+    #: The whole numbers an int option takes, ``offset + step k`` (a sweep's [sample] rounds to them).
+    option_steps = {"n_levels": (1, 2)}
 
     def __post_init__(self):
         self.check_shared()

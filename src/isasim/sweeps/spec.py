@@ -172,6 +172,40 @@ def _field_kind(path, strategy) -> str | None:
     return None
 
 
+def _whole_steps(path, strategy) -> tuple[int, int]:
+    """``(offset, step)``: the whole numbers a parameter of kind "int" takes are ``offset + step k``;
+    a strategy option's from its class's ``option_steps`` (ECMS's ``n_levels``: odd, ``(1, 2)``),
+    ``(0, 1)`` otherwise."""
+    section, _, key = path.rpartition(".")
+    if section == "strategy":
+        return getattr(STRATEGY_NAMES[strategy], "option_steps", {}).get(key, (0, 1))
+    return 0, 1
+
+
+def _nearest_whole(value, lo, hi, offset, step) -> int | None:
+    """The whole number ``offset + step k`` in ``[lo, hi]`` nearest ``value`` (None if there is none)."""
+    k_lo, k_hi = math.ceil((lo - offset) / step), math.floor((hi - offset) / step)
+    if k_lo > k_hi:
+        return None
+    return offset + step * min(max(round((value - offset) / step), k_lo), k_hi)
+
+
+def _whole_numbers(offset, step) -> str:
+    return {(0, 1): "whole numbers", (1, 2): "odd whole numbers"}.get((offset, step),
+                                                                   f"whole numbers {offset} + {step} k")
+
+
+def _check_sampled_whole_numbers(source, strategy, sample):
+    """A sampled parameter of kind "int" has a value it takes inside its range (``[10.2, 10.8]`` has no
+    whole number, ``strategy.n_levels = [20, 20.5]`` no odd one)."""
+    for path, (lo, hi) in (sample["ranges"].items() if sample else ()):
+        if _field_kind(path, strategy) == "int":
+            offset, step = _whole_steps(path, strategy)
+            if _nearest_whole(lo, lo, hi, offset, step) is None:
+                raise _bad(source, f"[sample] \"{path}\"", f"[{_show(lo)}, {_show(hi)}]: the range holds none of the "
+                           f"values it takes ({_whole_numbers(offset, step)})")
+
+
 def load_spec(spec) -> SweepSpec:
     """Parse and check a sweep spec: a TOML path, a parsed dict, or a :class:`SweepSpec` (returned as is)."""
     if isinstance(spec, SweepSpec):
@@ -229,6 +263,7 @@ def load_spec(spec) -> SweepSpec:
             for path, values in _grid(source, doc.get("grid", {})).items()}
     sample = _sample(source, doc.get("sample"))
     _check_strategy_parameters(source, strategy, grid, sample)
+    _check_sampled_whole_numbers(source, strategy, sample)
     names = list(grid) + list(sample["ranges"] if sample else ())
     dup = [p for p in names if names.count(p) > 1]
     if dup:
@@ -364,7 +399,9 @@ def design_points(spec: SweepSpec) -> list[dict]:
         for path, u in zip(paths, row):
             lo, hi = spec.sample["ranges"][path]
             value = lo + float(u) * (hi - lo)
-            point[path] = int(round(value)) if _field_kind(path, spec.strategy) == "int" else value
+            if _field_kind(path, spec.strategy) == "int":        # the nearest value it takes, in the range
+                value = _nearest_whole(value, lo, hi, *_whole_steps(path, spec.strategy))
+            point[path] = value
         samples.append(point)
     return [{**g, **s} for g in grid for s in samples]
 

@@ -256,3 +256,18 @@ def test_a_run_and_its_save_leave_pandas_unimported(tmp_path):
     back, fresh = Result.load(tmp_path / "run"), isasim.simulate("hmmwv-isa", "nycc")
     for name, col in fresh.series.items():
         assert back.series[name].dtype == col.dtype and np.array_equal(back.series[name], col), name
+
+
+@pytest.mark.parametrize("n", [0, 1, 511, 512, 513, 1537, 14001])
+def test_the_blocked_transposing_copy_is_the_transpose(n):
+    """The series' copy of the loop's output (simulate.transposed, a block of rows at a time): each
+    column of the output is a contiguous row of it, every value as it was, for any number of rows
+    (a partial last block included) and for a column selection (the conventional truck's)."""
+    from isasim.simulation.simulate import TRANSPOSE_BLOCK, transposed
+    assert TRANSPOSE_BLOCK == 512
+    a = np.random.default_rng(n).normal(size=(n, 39))
+    for columns in (None, [0, 3, 4, 38]):
+        src = a if columns is None else a[:, columns]
+        t = transposed(a, columns)
+        assert t.flags.c_contiguous and t.shape == src.shape[::-1] and t.dtype == src.dtype
+        assert np.array_equal(t, src.T)

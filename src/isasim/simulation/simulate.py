@@ -229,13 +229,31 @@ def neutral_idle_fuel_rate(engine, accessories) -> float:
     return fuel_flow(engine, w, fuel_for_torque(engine, w, float(accessory_torque(accessories, w))))
 
 
+#: Rows of the loop's output :func:`transposed` copies at a time (39 columns: 160 kB read, 160 kB written).
+TRANSPOSE_BLOCK = 512
+
+
+def transposed(a, columns=None) -> np.ndarray:
+    """A C-ordered copy of ``a[:, columns].T`` (its rows are those columns of ``a``, contiguous;
+    ``columns`` None: all), made :data:`TRANSPOSE_BLOCK` rows of ``a`` at a time so that each block's
+    strided reads stay in the cache.  A 1400 s hybrid run's output (14,001 x 39, 4.4 MB, just
+    written by the loop): 1.9-2.0 ms with numpy's one transposing copy, 1.05-1.16 ms so; the
+    conventional truck's 33 columns 1.4 and 1.35 ms (docs/MODEL.md section 10).  A copy of each
+    column was 2-3x slower than either."""
+    n = a.shape[0]
+    out = np.empty((a.shape[1] if columns is None else len(columns), n), dtype=a.dtype)
+    for i in range(0, n, TRANSPOSE_BLOCK):
+        block = a[i:i + TRANSPOSE_BLOCK]
+        out[:, i:i + TRANSPOSE_BLOCK] = (block if columns is None else block[:, columns]).T
+    return out
+
+
 def loop_outputs(veh, out, totals, state, interval_s):
     """A loop's arrays as named books: ``(series, totals, final)`` dicts (:mod:`books` keys; a
     conventional truck without the hybrid columns; gear, engine state and mode as integers, lock-up
     as booleans; ``interval_s`` the rows' interval lengths [s])."""
     kept = [i for i, name in enumerate(books.COLUMNS) if veh.is_hybrid or name not in books.HYBRID_COLUMNS]
-    # one transposing copy, whose rows are the columns (contiguous): a copy of each column was 2-3x slower
-    rows = np.ascontiguousarray((out if veh.is_hybrid else out[:, kept]).T)
+    rows = transposed(out, None if veh.is_hybrid else kept)
     series = dict(zip((books.COLUMNS[i] for i in kept), rows))
     series["interval_s"] = interval_s
     for key in books.INTEGER_COLUMNS:

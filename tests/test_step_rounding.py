@@ -112,3 +112,38 @@ def test_python_names_the_callers_line():
     with pytest.warns(InputWarning) as caught:
         isasim.simulate("hmmwv", RAMP, dt_s=0.03)
     assert caught[0].filename == __file__
+
+
+def test_a_sweeps_silenced_rounding_is_this_threads_alone(monkeypatch):
+    """A sweep's runs drop the rounding warning (the sweep says it once).  They did so with
+    warnings.catch_warnings, which changes the process's filters: on a Dask worker that runs tasks in
+    threads, a batch hid another thread's warnings while it ran.  Now the silence is the thread's
+    (errors.silenced): here a batch waits inside its block while the main thread warns."""
+    import threading
+    from isasim.errors import StepRoundingWarning, warn_user
+    from isasim.sweeps import runner
+    inside, done = threading.Event(), threading.Event()
+    seen = []
+
+    def run_case(case, cycle):
+        warn_user(StepRoundingWarning("the batch's own rounding"))       # dropped: the sweep says it
+        warn_user(InputWarning("the batch's other warning"))              # not dropped
+        inside.set()
+        done.wait(10)
+        raise RuntimeError("no run")
+
+    monkeypatch.setattr(runner, "run_case", run_case)
+    monkeypatch.setattr(runner, "case_row", lambda case, name, result=None, error=None: {"error": error})
+    case = type("Case", (), {"cycle_entry": "c", "case_id": "x"})()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        batch = threading.Thread(target=lambda: seen.append(runner.run_batch(runner.Batch("b", [case], {"c": None}))))
+        batch.start()
+        assert inside.wait(10)
+        warn_user(StepRoundingWarning("the main thread's rounding"))
+        done.set()
+        batch.join(10)
+    messages = [str(w.message) for w in caught]
+    assert "the main thread's rounding" in messages and "the batch's other warning" in messages
+    assert "the batch's own rounding" not in messages
+    assert seen[0][0] == [{"error": "RuntimeError: no run"}]

@@ -24,14 +24,13 @@ import signal
 import sys
 import tempfile
 import threading
-import warnings
 from typing import NamedTuple
 
 import numpy as np
 
 from .. import __version__, interrupts
 from ..cycles import Cycle
-from ..errors import StepRoundingWarning
+from ..errors import StepRoundingWarning, silenced
 
 #: A schedule of two samples at rest: enough to compile (or load) a kernel.
 WARM_CYCLE = Cycle(name="warm-up", time_s=np.array([0.0, 2.0]), speed_m_s=np.zeros(2))
@@ -63,8 +62,7 @@ def warm_up(cases) -> None:
         kw = {} if case.model == "forward" else {"model": case.model}
         with kernel_lock(f"{_kernel_name(case)}-{case.model}-{_sources()}"):
             try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", StepRoundingWarning)
+                with silenced(StepRoundingWarning):
                     simulate(case.vehicle, WARM_CYCLE, case.strategy, **kw)
             except Exception:              # noqa: BLE001 - the real run reports it
                 pass

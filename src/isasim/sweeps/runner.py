@@ -12,11 +12,10 @@ once, as it built the variants.
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field, replace
 
 from ..components.battery import stored_energy_J
-from ..errors import StepRoundingWarning
+from ..errors import StepRoundingWarning, silenced
 from ..simulation.ablation import correction_rate
 from ..simulation.charge_balance import correct_at_rate, simulate_charge_balanced, simulate_j1711
 from ..simulation.simulate import simulate
@@ -110,8 +109,7 @@ def run_batch(batch: Batch):
     rows, results = [], {}
     for case in batch.cases:
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", StepRoundingWarning)      # said by expand (the module docstring)
+            with silenced(StepRoundingWarning):              # said by expand (the module docstring)
                 res = run_case(case, batch.cycles[case.cycle_entry])
             rows.append(case_row(case, batch.name, res))
             if batch.keep_results:

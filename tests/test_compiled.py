@@ -414,3 +414,56 @@ def test_either_switch_runs_plain_python(switch):
     fuel = isasim.simulate("hmmwv-isa", isasim.cycles.Cycle(
         name="short", time_s=np.array([0.0, 5.0, 10.0, 20.0]), speed_m_s=np.array([0.0, 3.0, 3.0, 0.0]))).fuel_kg
     assert out[1] == "True" and float(out[0]) == pytest.approx(fuel, rel=1e-12)
+
+
+def _slow_reader_cache_file(folder, pause_s):
+    """numba's IndexDataCacheFile of one function in ``folder``, whose index read is followed by a
+    pause: the window in which another writer reads the same index."""
+    from numba.core.caching import IndexDataCacheFile
+
+    class SlowReader(IndexDataCacheFile):
+        def _load_index(self):
+            overloads = super()._load_index()
+            __import__("time").sleep(pause_s)
+            return overloads
+
+    return SlowReader(str(folder), "f-1.py311", "stamp")
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's cache")
+def test_two_writers_of_one_function_keep_their_own_entries(tmp_path):
+    """Two processes (threads here) writing different signatures of one function at once: with
+    numba's write both read the empty index and took data file 1, so one entry was lost and the
+    index could name the other's machine code for its signature.  Under the folder's lock each
+    signature keeps its own data file."""
+    import threading
+    writers = [threading.Thread(target=lambda k=k: _slow_reader_cache_file(tmp_path, 0.3).save(k, f"code of {k}"))
+               for k in ("sig a", "sig b")]
+    for w in writers:
+        w.start()
+    for w in writers:
+        w.join(30)
+    reader = _slow_reader_cache_file(tmp_path, 0.0)
+    assert reader.load("sig a") == "code of sig a" and reader.load("sig b") == "code of sig b"
+    assert sorted(reader._load_index().values()) == ["f-1.py311.1.nbc", "f-1.py311.2.nbc"]
+    assert (tmp_path / _jit.CACHE_LOCK_NAME).exists()
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's cache")
+def test_an_entry_s_data_file_is_written_before_the_index_names_it(tmp_path):
+    """A reader that finds a signature in the index finds its machine code (numba wrote the index
+    first: a reader between the two found no data file, or a previous source's)."""
+    cache_file = _slow_reader_cache_file(tmp_path, 0.0)
+    seen = []
+    save_index = type(cache_file)._save_index
+
+    def checking_save_index(self, overloads):
+        seen.append({key: self._load_data(name) for key, name in overloads.items()})
+        save_index(self, overloads)
+
+    type(cache_file)._save_index = checking_save_index
+    cache_file.save("sig a", "code of a")
+    cache_file.save("sig a", "code of a, again")           # a known signature: its data file only
+    cache_file.save("sig b", "code of b")
+    assert seen == [{"sig a": "code of a"}, {"sig a": "code of a, again", "sig b": "code of b"}]
+    assert cache_file.load("sig a") == "code of a, again"

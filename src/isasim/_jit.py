@@ -69,8 +69,10 @@ Loading (issue 12, ninth part): :func:`load` reads a kernel from numba's disk ca
 whole start-up, only the symbols its machine code calls (:func:`_lazy_registries`): both kernels in a
 fresh process 0.35-0.40 -> 0.07-0.08 s; ``ISASIM_EAGER_REGISTRIES=1`` keeps numba's way.
 """
+import contextlib
 import functools
 import hashlib
+import itertools
 import os
 import threading
 import weakref
@@ -137,20 +139,62 @@ else:
         wrapped.isasim_wrapped = True
         setattr(owner, name, wrapped)
 
+    #: The file, in each numba cache folder, that :func:`_whole_cache_writes` locks while it writes.
+    CACHE_LOCK_NAME = ".isasim-cache-write.lock"
+
+    @contextlib.contextmanager
+    def _cache_folder_locked(cache_file):
+        """An exclusive lock (POSIX ``flock``) on the cache folder of ``cache_file`` (numba's
+        ``IndexDataCacheFile``) against other processes' and threads' writes; no lock where there is
+        none to take (no ``fcntl``, a folder that cannot hold the lock file, a stand-in without
+        ``_cache_path``)."""
+        folder = getattr(cache_file, "_cache_path", None)
+        try:
+            import fcntl
+            fh = open(os.path.join(folder, CACHE_LOCK_NAME), "a") if folder else None
+        except (ImportError, OSError):
+            fh = None
+        if fh is None:
+            yield
+            return
+        with fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            yield                                    # (closing the file releases the lock)
+
     def _whole_cache_writes():
-        """Make numba's write of a cache entry a critical section (:func:`isasim.interrupts.critical`):
-        the command line's Ctrl-C exit, and the end of a compiling helper process (SIGTERM,
-        :func:`isasim.interrupts.end_quietly_on`), wait for its end; nothing changes without them.  numba writes the index (signature -> data file) and then the data file: a
-        process ended between the two leaves an index naming a data file not yet written, or a
-        stale one of the function's previous source (numba numbers a new source's files from 1
-        again), whose old machine code the next process loads."""
+        """numba's write of a cache entry (``IndexDataCacheFile.save``), made whole.
+
+        * A critical section (:func:`isasim.interrupts.critical`): the command line's Ctrl-C exit,
+          and the end of a compiling helper process (SIGTERM, :func:`isasim.interrupts.end_quietly_on`),
+          wait for its end.  numba writes the index (signature -> data file) and then the data file: a
+          process ended between the two left an index naming a data file not yet written, or a stale
+          one of the function's previous source (numba numbers a new source's files from 1 again),
+          whose old machine code the next process loaded.
+        * The data file first, then the index that names it, so that a reader never finds an entry
+          before its machine code.
+        * Under a lock of the cache folder (:func:`_cache_folder_locked`): two processes writing
+          different signatures of one function at once both read the index, both took the first free
+          number, and the one that wrote the index last could name the other's machine code for its
+          signature.
+
+        The entry numba would write is unchanged: the same index, data-file name and contents."""
         from numba.core.caching import IndexDataCacheFile
         from . import interrupts
+        if not all(hasattr(IndexDataCacheFile, m) for m in ("_load_index", "_data_name", "_save_index", "_save_data")):
+            return                                   # numba's internals changed: its own writes
 
-        def wrapper_of(save):
+        def wrapper_of(_numbas_save):
             def whole(self, key, data):
-                with interrupts.critical():
-                    return save(self, key, data)
+                with interrupts.critical(), _cache_folder_locked(self):
+                    overloads = self._load_index()
+                    name = overloads.get(key)
+                    if name is None:
+                        taken = set(overloads.values())
+                        name = next(n for n in map(self._data_name, itertools.count(1)) if n not in taken)
+                    self._save_data(name, data)
+                    if overloads.get(key) != name:
+                        overloads[key] = name
+                        self._save_index(overloads)
             return whole
 
         _wrap_once(IndexDataCacheFile, "save", wrapper_of)

@@ -550,16 +550,54 @@ def _code_bytes(code) -> bytes:
 
 
 def _source_digest(fn) -> str:
-    """A digest of a function's source (of its code object if it has no source file)."""
-    if fn in _DIGESTS:
+    """A digest of what ``fn`` compiles to: its source (its code object's, if it has no source file)
+    and, for a function not isasim's own, what it reads from its module (:func:`_globals_read`):
+    the functions it calls, digested so in turn, and the values of the other names it reads, which
+    numba freezes into the machine code.  (isasim's own are in the package digest.)"""
+    return _digest_of(fn, set())
+
+
+def _digest_of(fn, seen) -> str:
+    if fn not in _DIGESTS:
+        py = getattr(fn, "py_func", fn)
+        try:
+            source = inspect.getsource(py).encode()
+        except (OSError, TypeError):          # defined with exec or in a plain REPL
+            source = _code_bytes(py.__code__)
+        _DIGESTS[fn] = hashlib.sha1(source).hexdigest()[:10]
+    if own(fn):
         return _DIGESTS[fn]
-    py = getattr(fn, "py_func", fn)
-    try:
-        source = inspect.getsource(py).encode()
-    except (OSError, TypeError):          # defined with exec or in a plain REPL
-        source = _code_bytes(py.__code__)
-    _DIGESTS[fn] = hashlib.sha1(source).hexdigest()[:10]
-    return _DIGESTS[fn]
+    seen.add(fn)
+    read = _globals_read(getattr(fn, "py_func", fn), seen)
+    return _DIGESTS[fn] if not read else hashlib.sha1((_DIGESTS[fn] + read).encode()).hexdigest()[:10]
+
+
+def _globals_read(py, seen) -> str:
+    """The module-level names the code of ``py`` reads (its nested code's too), each with what it
+    is now: a function's (a compiled one's) digest, a number's or a tuple's repr, an array's bytes'
+    digest; a module as its name (numpy's own functions are numpy's); anything else by its type."""
+    code_names, todo = set(), [getattr(py, "__code__", None)]
+    while todo:
+        code = todo.pop()
+        if code is not None:
+            code_names.update(code.co_names)
+            todo += [c for c in code.co_consts if isinstance(c, types.CodeType)]
+    env = getattr(py, "__globals__", {})
+    parts = []
+    for name in sorted(code_names & env.keys()):
+        value = env[name]
+        if isinstance(value, types.ModuleType):
+            what = f"module {value.__name__}"
+        elif callable(getattr(value, "py_func", None)) or isinstance(value, types.FunctionType):
+            what = "function " + ("(digested above)" if value in seen else _digest_of(value, seen))
+        elif isinstance(value, np.ndarray):
+            what = f"array {value.dtype}{value.shape} " + hashlib.sha1(np.ascontiguousarray(value).tobytes()).hexdigest()
+        elif isinstance(value, (bool, int, float, complex, str, bytes, tuple, type(None), np.generic)):
+            what = repr(value)
+        else:
+            what = "object " + getattr(value, "__qualname__", type(value).__qualname__)
+        parts.append(f"{name}={what}")
+    return ";".join(parts)
 
 
 def _package_digest() -> str:
@@ -608,8 +646,9 @@ def kernel_for(decide_fn, pedal_fn):
     numba version, so that numba caches one kernel per pair on disk, and a changed
     function (a strategy redefined in a notebook) or an edited component gets a new kernel,
     in this process and on disk; a cache index written by another version (whose types may
-    no longer exist) is never read.  Functions your ``decide`` calls are compiled in but
-    not digested: restart the process after editing them.  (Passing the functions as
+    no longer exist) is never read.  A function of yours is digested with what it reads from its
+    module (:func:`_source_digest`): the functions it calls and the constants numba freezes in, so
+    an edited helper or constant gets a new kernel too.  (Passing the functions as
     arguments instead would make every process compile the loop: numba's type for a
     function argument carries its address.)
     """

@@ -49,21 +49,74 @@ def test_an_edit_of_a_callees_file_recompiles_the_cached_caller(tmp_path):
     assert _voltage(root, cache) == pytest.approx(2.0 * before, rel=1e-12)
 
 
-def test_an_isasim_functions_stamp_carries_the_sources_digest_and_a_users_does_not(tmp_path):
+def _stamp(py_func):
     from numba.core.caching import FunctionCache
-    from isasim.components import battery
-    stamp = FunctionCache(battery.open_circuit_voltage.inner.py_func)._impl.locator.get_source_stamp()
-    assert isinstance(stamp, tuple) and stamp[1] == _jit.sources_digest()
-    mine = tmp_path / "mine.py"
-    mine.write_text("def f(x):\n    return x + 1.0\n")
+    return FunctionCache(py_func)._impl.locator.get_source_stamp()
+
+
+def _user_module(tmp_path, name, source):
+    (tmp_path / f"{name}.py").write_text(source)
     sys.path.insert(0, str(tmp_path))
     try:
-        import mine
-        user = FunctionCache(mine.f)._impl.locator.get_source_stamp()
+        return __import__(name)
     finally:
         sys.path.remove(str(tmp_path))
-        sys.modules.pop("mine", None)
-    assert isinstance(user, bytes)                               # numba's own: the file's hash
+        sys.modules.pop(name, None)
+
+
+def test_the_stamp_carries_the_sources_digest_where_the_code_may_hold_isasims(tmp_path):
+    """isasim's own functions, and a user's in a module that holds anything of isasim's, are stamped
+    with the sources digest; a function of a module that has nothing of isasim's keeps numba's own
+    stamp (whatever its numba version makes it)."""
+    from numba.core.caching import _SourceFileBackedLocatorMixin
+    from isasim.components import battery
+    stamp = _stamp(battery.open_circuit_voltage.inner.py_func)
+    assert isinstance(stamp, tuple) and stamp[1] == _jit.sources_digest()
+    plain = _user_module(tmp_path, "plain_mod", "def f(x):\n    return x + 1.0\n")
+    from numba.core.caching import FunctionCache
+    locator = FunctionCache(plain.f)._impl.locator
+    assert locator.get_source_stamp() == _SourceFileBackedLocatorMixin.get_source_stamp.numbas(locator)
+    uses = _user_module(tmp_path, "uses_mod", "from isasim.interp import interp1\n\ndef f(x):\n    return x\n")
+    assert _stamp(uses.f)[1] == _jit.sources_digest()
+
+
+HELPER = textwrap.dedent("""
+    import numpy as np
+    from isasim._jit import jit
+    from isasim.interp import interp1
+
+    AXIS = np.array([0.0, 1.0])
+    VALUES = np.array([0.0, 10.0])
+
+
+    @jit
+    def helper(x):
+        return interp1(x, AXIS, VALUES)
+""")
+
+
+def test_a_users_cached_helper_that_calls_isasim_follows_an_edit_of_isasim(tmp_path):
+    """A user's compiled helper calling interp1, cached beside the user's file: after an edit of
+    interp.py (or an upgrade of isasim) it kept the old interp1 (5.0 where the edited source gives
+    10.0), and so did any kernel linking it."""
+    root = tmp_path / "src"
+    shutil.copytree(_jit.PACKAGE_ROOT, root / "isasim", ignore=shutil.ignore_patterns("__pycache__"))
+    (tmp_path / "user").mkdir()
+    (tmp_path / "user" / "myhelper.py").write_text(HELPER)
+    path = os.pathsep.join([str(root), str(tmp_path / "user")])
+
+    def value(**env):
+        out = subprocess.run([sys.executable, "-c", "import myhelper; print(repr(float(myhelper.helper(0.5))))"],
+                             capture_output=True, text=True, check=True,
+                             env={**os.environ, "PYTHONPATH": path, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), **env})
+        return float(out.stdout)
+
+    assert value() == 5.0 and value() == 5.0
+    interp = root / "isasim" / "interp.py"
+    interp.write_text(interp.read_text().replace("    return fp[i] + w * (fp[i + 1] - fp[i])",
+                                                 "    return 2.0 * (fp[i] + w * (fp[i + 1] - fp[i]))"))
+    assert value(ISASIM_NO_JIT="1") == 10.0
+    assert value() == 10.0
 
 
 def test_every_file_with_a_compiled_function_is_a_compiled_source():

@@ -467,3 +467,38 @@ def test_an_entry_s_data_file_is_written_before_the_index_names_it(tmp_path):
     cache_file.save("sig b", "code of b")
     assert seen == [{"sig a": "code of a"}, {"sig a": "code of a, again", "sig b": "code of b"}]
     assert cache_file.load("sig a") == "code of a, again"
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's cache")
+def test_a_file_system_that_refuses_the_lock_still_gets_the_entry(tmp_path, monkeypatch):
+    """Where flock fails (Lustre without -o flock: ENOSYS; some NFS mounts: ENOLCK) the entry is
+    written as numba would, without the lock (the first version of the lock raised, and so every
+    compile on such a file system)."""
+    import errno
+    import fcntl
+
+    def refuse(fd, op):
+        raise OSError(errno.ENOSYS, "Function not implemented")
+
+    monkeypatch.setattr(fcntl, "flock", refuse)
+    cache_file = _slow_reader_cache_file(tmp_path, 0.0)
+    cache_file.save("sig a", "code of a")
+    assert cache_file.load("sig a") == "code of a"
+
+
+@pytest.mark.skipif(NO_JIT, reason="numba's cache")
+def test_a_new_sources_entry_leaves_the_files_a_stale_index_names(tmp_path):
+    """After an edit, numba numbered the new source's data files from 1 again; written before the
+    index, the new file replaced machine code that a process still running the old source could
+    read by the old index (another signature's code for its key).  The new entry takes a number
+    neither index names."""
+    from numba.core.caching import IndexDataCacheFile
+    old = IndexDataCacheFile(str(tmp_path), "f-1.py311", "old stamp")
+    old.save("float64", "old machine code for float64")
+    new = IndexDataCacheFile(str(tmp_path), "f-1.py311", "new stamp")
+    assert new.load("float64") is None                                  # the index is stale for it
+    new.save("int64", "new machine code for int64")
+    # a reader that read the old index before the new one was written reads its file as it was
+    assert old._load_data("f-1.py311.1.nbc") == "old machine code for float64"
+    assert new.load("int64") == "new machine code for int64"
+    assert new._load_index() == {"int64": "f-1.py311.2.nbc"}

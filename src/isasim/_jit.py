@@ -74,6 +74,7 @@ import functools
 import hashlib
 import itertools
 import os
+import pickle
 import threading
 import weakref
 from pathlib import Path
@@ -146,20 +147,37 @@ else:
     def _cache_folder_locked(cache_file):
         """An exclusive lock (POSIX ``flock``) on the cache folder of ``cache_file`` (numba's
         ``IndexDataCacheFile``) against other processes' and threads' writes; no lock where there is
-        none to take (no ``fcntl``, a folder that cannot hold the lock file, a stand-in without
-        ``_cache_path``)."""
+        none to take (no ``fcntl``, a folder that cannot hold the lock file, a file system that
+        refuses ``flock``: Lustre without ``-o flock``, some NFS and CIFS mounts; a stand-in without
+        ``_cache_path``), and the write goes on as numba's own."""
         folder = getattr(cache_file, "_cache_path", None)
+        fh = None
         try:
             import fcntl
-            fh = open(os.path.join(folder, CACHE_LOCK_NAME), "a") if folder else None
+            if folder:
+                fh = open(os.path.join(folder, CACHE_LOCK_NAME), "a")
+                fcntl.flock(fh, fcntl.LOCK_EX)
         except (ImportError, OSError):
+            if fh is not None:
+                fh.close()
             fh = None
-        if fh is None:
+        try:
             yield
-            return
-        with fh:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-            yield                                    # (closing the file releases the lock)
+        finally:
+            if fh is not None:
+                fh.close()                           # (which releases the lock)
+
+    def _names_on_disk(cache_file) -> set:
+        """The data-file names the index on disk names, whatever source it was written for (numba's
+        ``_load_index`` returns nothing for a stale one)."""
+        try:
+            with open(cache_file._index_path, "rb") as fh:
+                if pickle.load(fh) != cache_file._version:
+                    return set()
+                _stamp, overloads = pickle.loads(fh.read())
+            return set(overloads.values())
+        except Exception:                            # noqa: BLE001 - absent, or unreadable: numba's own view
+            return set()
 
     def _whole_cache_writes():
         """numba's write of a cache entry (``IndexDataCacheFile.save``), made whole.
@@ -171,13 +189,16 @@ else:
           one of the function's previous source (numba numbers a new source's files from 1 again),
           whose old machine code the next process loaded.
         * The data file first, then the index that names it, so that a reader never finds an entry
-          before its machine code.
+          before its machine code; and a new entry's data file is one that neither the index nor a
+          stale index on disk names (numba numbers a new source's files from 1 again: written
+          first, the file would have replaced machine code that a process still running the old
+          source could read by the old index).
         * Under a lock of the cache folder (:func:`_cache_folder_locked`): two processes writing
           different signatures of one function at once both read the index, both took the first free
           number, and the one that wrote the index last could name the other's machine code for its
           signature.
 
-        The entry numba would write is unchanged: the same index, data-file name and contents."""
+        The entry is numba's own (index, contents); a data file's number may be another than numba's."""
         from numba.core.caching import IndexDataCacheFile
         from . import interrupts
         if not all(hasattr(IndexDataCacheFile, m) for m in ("_load_index", "_data_name", "_save_index", "_save_data")):
@@ -185,11 +206,12 @@ else:
 
         def wrapper_of(_numbas_save):
             def whole(self, key, data):
-                with interrupts.critical(), _cache_folder_locked(self):
+                # the lock first: a Ctrl-C while another process holds it ends this one at once
+                with _cache_folder_locked(self), interrupts.critical():
                     overloads = self._load_index()
                     name = overloads.get(key)
                     if name is None:
-                        taken = set(overloads.values())
+                        taken = set(overloads.values()) | _names_on_disk(self)
                         name = next(n for n in map(self._data_name, itertools.count(1)) if n not in taken)
                     self._save_data(name, data)
                     if overloads.get(key) != name:
@@ -202,32 +224,59 @@ else:
     #: numba's cache files of a source file -> whether the file is in isasim's folder.
     _IN_PACKAGE: dict = {}
 
+    def _uses_isasim(py_func) -> bool:
+        """Whether a function's module holds anything of isasim's (a module, a function, a class):
+        its compiled code may then hold isasim's."""
+        for value in list(getattr(py_func, "__globals__", {}).values()):
+            try:
+                name = value.__name__ if isinstance(value, types.ModuleType) else getattr(value, "__module__", None)
+            except Exception:                        # noqa: BLE001 - an object that refuses: not isasim's
+                continue
+            if isinstance(name, str) and (name == "isasim" or name.startswith("isasim.")):
+                return True
+        return False
+
     def _stamp_with_sources():
-        """Let numba's disk cache of an isasim function go stale with any of the package's compiled
-        sources, not only with the function's own file.
+        """Let numba's disk cache of a function that may hold isasim's code go stale with any of the
+        package's compiled sources, not only with the function's own file.
 
         numba stamps a cached function with a hash of its own source file, and a compiled
         function holds the code of the functions it calls: ``battery.open_circuit_voltage``,
         read from the cache after an edit of ``interp.interp1``, ran the old interpolation, and
         so did every function (the kernels among them) linking it; an edited engine left the
-        strategy's cached BSFC look-ups on the old map.  The stamp of a function in isasim's
-        folder is therefore numba's with :func:`sources_digest`: an edit to a compiled source
-        compiles every isasim function anew once (numba rewrites each index it finds stale).
-        Functions outside the package keep numba's stamp."""
-        from numba.core.caching import _SourceFileBackedLocatorMixin
+        strategy's cached BSFC look-ups on the old map; and a user's helper calling ``interp1``
+        kept the old one after isasim was edited or upgraded.  The stamp of a function in isasim's
+        folder, or in a module that holds anything of isasim's (:func:`_uses_isasim`, noted when
+        numba makes the function's cache), is therefore numba's with :func:`sources_digest`: an
+        edit to a compiled source compiles those functions anew once (numba rewrites each index it
+        finds stale).  Other functions keep numba's stamp."""
+        from numba.core import caching
+        impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
 
         def in_package(py_file) -> bool:
             if py_file not in _IN_PACKAGE:
                 _IN_PACKAGE[py_file] = Path(py_file).resolve().is_relative_to(PACKAGE_ROOT)
             return _IN_PACKAGE[py_file]
 
-        def wrapper_of(stamp):
+        def init_wrapper_of(init):
+            def noting_isasim(self, py_func):
+                init(self, py_func)
+                locator = getattr(self, "_locator", None)
+                if locator is not None:
+                    locator.isasim_uses = _uses_isasim(py_func)
+            return noting_isasim
+
+        def stamp_wrapper_of(stamp):
             def with_sources(self):
                 own = stamp(self)
-                return (own, sources_digest()) if in_package(self._py_file) else own
+                if getattr(self, "isasim_uses", False) or in_package(self._py_file):
+                    return own, sources_digest()
+                return own
+            with_sources.numbas = stamp
             return with_sources
 
-        _wrap_once(_SourceFileBackedLocatorMixin, "get_source_stamp", wrapper_of)
+        _wrap_once(impl, "__init__", init_wrapper_of)
+        _wrap_once(caching._SourceFileBackedLocatorMixin, "get_source_stamp", stamp_wrapper_of)
 
     from ._typing_memo import install as _install_typing_memo
     _install_typing_memo()       # numba's typing of operators on plain numbers, memoized (its docstring)

@@ -64,7 +64,10 @@ def test_an_edited_component_changes_the_kernel_name(monkeypatch):
     monkeypatch.setattr(kernel.Path, "read_bytes",
                         lambda self: real(self) + (b"# edited" if self.name == "engine.py" else b""))
     assert kernel._package_digest() != before
+    monkeypatch.setattr(_jit, "_SOURCES", [])           # (the real sources again, before a kernel is made)
+    monkeypatch.setattr(kernel.Path, "read_bytes", real)
     monkeypatch.setattr(kernel, "_PACKAGE", [before])
+    assert _jit.sources_digest() != "" and kernel._package_digest() == before
     assert kernel._package_digest() == before
     assert kernel.kernel_for(decide_none, driver_pedals) is kernel.kernel_for(decide_none, driver_pedals)
 
@@ -134,6 +137,55 @@ def test_a_constant_the_decide_reads_is_digested():
     assert kernel._source_digest(namespace["decide_c"]) == before
     namespace["unrelated"] = 1.0                # a name the decide does not read
     assert kernel._source_digest(namespace["decide_c"]) == before
+
+
+def test_the_digest_reads_only_the_names_the_decide_loads_as_globals():
+    """``x.soc`` names an attribute, not a global: a notebook variable ``soc`` had been digested with
+    the decide, so each change of it compiled a new kernel (4 s)."""
+    namespace = {"jit": jit, "soc": 0.5}
+    exec("@jit(cache=False)\ndef decide_a(sp, comp, x, state):\n    return -x.soc, True, -2\n", namespace)
+    before = kernel._source_digest(namespace["decide_a"])
+    namespace["soc"] = 0.7
+    assert kernel._source_digest(namespace["decide_a"]) == before
+
+
+def test_what_a_decide_reads_through_a_tuple_or_a_module_of_the_users_is_digested(tmp_path):
+    """A constant in the user's module of settings (``cfg.LEVEL``), a large array in a tuple (whose
+    repr numpy shortens with "..."), and a tuple of compiled functions (whose repr holds addresses,
+    which differ from process to process) are digested by what they are."""
+    import sys
+    (tmp_path / "cfg_mod.py").write_text("LEVEL = -20.0\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        import cfg_mod
+        table = np.zeros(2000)
+        namespace = {"jit": jit, "cfg_mod": cfg_mod, "TABLE": (table, 1.0)}
+        exec("@jit(cache=False)\ndef h():\n    return 1.0\n", namespace)
+        namespace["PAIR"] = (namespace["h"], namespace["h"])
+        exec("@jit(cache=False)\ndef decide_t(sp, comp, x, state):\n"
+             "    return cfg_mod.LEVEL + TABLE[0][1500] + PAIR[0](), True, -2\n", namespace)
+        decide = namespace["decide_t"]
+        before = kernel._source_digest(decide)
+        text = kernel._globals_read(decide.py_func, set())
+        assert "0x" not in text and "..." not in text
+        table[1500] = 5.0                                        # (a new array, as a new run of its cell)
+        namespace["TABLE"] = (table.copy(), 1.0)
+        assert kernel._source_digest(decide) != before
+        table[1500] = 0.0
+        namespace["TABLE"] = (table.copy(), 1.0)
+        assert kernel._source_digest(decide) == before
+        (tmp_path / "cfg_mod.py").write_text("LEVEL = -40.0\n")
+        assert kernel._source_digest(decide) != before           # the next process reads the edit
+    finally:
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("cfg_mod", None)
+
+
+def test_an_odd_global_does_not_break_the_digest():
+    from unittest import mock
+    namespace = {"jit": jit, "thing": mock.Mock()}
+    exec("@jit(cache=False)\ndef decide_m(sp, comp, x, state):\n    return thing, True, -2\n", namespace)
+    assert len(kernel._source_digest(namespace["decide_m"])) == 10
 
 
 USER_STRATEGY = '''

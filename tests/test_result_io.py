@@ -265,7 +265,7 @@ def test_the_blocked_transposing_copy_is_the_transpose(n):
     (a partial last block included) and for a column selection (the conventional truck's)."""
     from isasim.simulation.simulate import TRANSPOSE_BLOCK, transposed
     assert TRANSPOSE_BLOCK == 512
-    a = np.random.default_rng(n).normal(size=(n, 39))
+    a = np.random.default_rng(n).normal(size=(n, 56))
     for columns in (None, [0, 3, 4, 38]):
         src = a if columns is None else a[:, columns]
         t = transposed(a, columns)

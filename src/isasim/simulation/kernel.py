@@ -27,10 +27,15 @@ Contract
    ``decide`` and the pedal source (the driver, or a bench test's fixed pedals); the
    loop knows nothing else about either.
 """
+import dis
+import functools
 import hashlib
 import importlib.metadata
 import inspect
+import os
+import sysconfig
 import types
+import weakref
 from pathlib import Path
 from typing import NamedTuple
 
@@ -572,32 +577,75 @@ def _digest_of(fn, seen) -> str:
     return _DIGESTS[fn] if not read else hashlib.sha1((_DIGESTS[fn] + read).encode()).hexdigest()[:10]
 
 
+#: The instructions by which a function reads a module-level name.
+_GLOBAL_READS = frozenset({"LOAD_GLOBAL", "LOAD_NAME"})
+_ARRAYS = {}      # id -> (weak reference to the array, digest of its bytes): hashed once a process
+_FILES = {}       # (path, mtime, size) -> digest of a user's module file
+
+
 def _globals_read(py, seen) -> str:
-    """The module-level names the code of ``py`` reads (its nested code's too), each with what it
-    is now: a function's (a compiled one's) digest, a number's or a tuple's repr, an array's bytes'
-    digest; a module as its name (numpy's own functions are numpy's); anything else by its type."""
-    code_names, todo = set(), [getattr(py, "__code__", None)]
+    """The module-level names the code of ``py`` reads (``LOAD_GLOBAL``; its nested code's too), each
+    with a digest of what it is now (:func:`_value_digest`); the names attributes are read by
+    (``x.soc``) are not among them."""
+    names, todo = set(), [getattr(py, "__code__", None)]
     while todo:
         code = todo.pop()
         if code is not None:
-            code_names.update(code.co_names)
+            names.update(ins.argval for ins in dis.get_instructions(code) if ins.opname in _GLOBAL_READS)
             todo += [c for c in code.co_consts if isinstance(c, types.CodeType)]
     env = getattr(py, "__globals__", {})
-    parts = []
-    for name in sorted(code_names & env.keys()):
-        value = env[name]
-        if isinstance(value, types.ModuleType):
-            what = f"module {value.__name__}"
-        elif callable(getattr(value, "py_func", None)) or isinstance(value, types.FunctionType):
-            what = "function " + ("(digested above)" if value in seen else _digest_of(value, seen))
-        elif isinstance(value, np.ndarray):
-            what = f"array {value.dtype}{value.shape} " + hashlib.sha1(np.ascontiguousarray(value).tobytes()).hexdigest()
-        elif isinstance(value, (bool, int, float, complex, str, bytes, tuple, type(None), np.generic)):
-            what = repr(value)
-        else:
-            what = "object " + getattr(value, "__qualname__", type(value).__qualname__)
-        parts.append(f"{name}={what}")
-    return ";".join(parts)
+    return ";".join(f"{name}={_value_digest(env[name], seen)}" for name in sorted(names) if name in env)
+
+
+def _value_digest(value, seen) -> str:
+    """What a global that compiled code reads is, as text that changes when the machine code would
+    (numba freezes a global's value in): a function by :func:`_digest_of` (a compiled one by its
+    Python function); a number, string or None by its repr; an array by its bytes; a tuple item by
+    item; a module of the user's (not installed, not the standard library) by its file's bytes,
+    since its attributes are read as ``mod.name``; an installed module by its name; anything else
+    by its type's name (never a repr, which may hold a memory address)."""
+    py = getattr(value, "py_func", value)
+    if isinstance(py, types.FunctionType):
+        return "function " + ("(digested above)" if value in seen else _digest_of(value, seen))
+    if isinstance(value, (bool, int, float, complex, str, bytes, type(None), np.generic)):
+        return repr(value)
+    if isinstance(value, np.ndarray):
+        known = _ARRAYS.get(id(value))
+        if known is None or known[0]() is not value:
+            _ARRAYS[id(value)] = known = (weakref.ref(value), hashlib.sha1(np.ascontiguousarray(value).tobytes()).hexdigest())
+        return f"array {value.dtype}{value.shape} {known[1]}"
+    if isinstance(value, tuple):
+        return "(" + ",".join(_value_digest(v, seen) for v in value) + ")"
+    if isinstance(value, types.ModuleType):
+        return f"module {value.__name__} {_module_file_digest(value)}"
+    return "object " + type(value).__module__ + "." + type(value).__qualname__
+
+
+def _module_file_digest(module) -> str:
+    """A digest of a user's module file (one outside the installed packages and the standard
+    library), "" for any other module (an installed package changes with its version)."""
+    path = getattr(module, "__file__", None)
+    if not path or (module.__name__.split(".")[0] == "isasim"):
+        return ""
+    path = os.path.realpath(path)
+    if any(path.startswith(os.path.realpath(root) + os.sep) for root in _installed_roots()):
+        return ""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return ""
+    key = (path, st.st_mtime_ns, st.st_size)
+    if key not in _FILES:
+        with open(path, "rb") as fh:
+            _FILES[key] = hashlib.sha1(fh.read()).hexdigest()[:10]
+    return _FILES[key]
+
+
+@functools.lru_cache(maxsize=1)
+def _installed_roots() -> tuple:
+    """The folders of the standard library and of installed packages (sysconfig's)."""
+    paths = sysconfig.get_paths()
+    return tuple({paths[k] for k in ("stdlib", "platstdlib", "purelib", "platlib") if k in paths})
 
 
 def _package_digest() -> str:

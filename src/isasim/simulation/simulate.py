@@ -229,17 +229,17 @@ def neutral_idle_fuel_rate(engine, accessories) -> float:
     return fuel_flow(engine, w, fuel_for_torque(engine, w, float(accessory_torque(accessories, w))))
 
 
-#: Rows of the loop's output :func:`transposed` copies at a time (39 columns: 160 kB read, 160 kB written).
+#: Rows of the loop's output :func:`transposed` copies at a time (56 columns: 229 kB read and written).
 TRANSPOSE_BLOCK = 512
 
 
 def transposed(a, columns=None) -> np.ndarray:
     """A C-ordered copy of ``a[:, columns].T`` (its rows are those columns of ``a``, contiguous;
     ``columns`` None: all), made :data:`TRANSPOSE_BLOCK` rows of ``a`` at a time so that each block's
-    strided reads stay in the cache.  A 1400 s hybrid run's output (14,001 x 39, 4.4 MB, just
+    strided reads stay in the cache.  A 1400 s hybrid run's output (14,001 x 56, 6.3 MB, just
     written by the loop): 1.9-2.0 ms with numpy's one transposing copy, 1.05-1.16 ms so; the
-    conventional truck's 33 columns 1.4 and 1.35 ms (docs/MODEL.md section 10).  A copy of each
-    column was 2-3x slower than either."""
+    conventional truck's 39 of the 56 columns about 1.4 ms either way (docs/MODEL.md section 10).
+    A copy of each column was 2-3x slower than either."""
     n = a.shape[0]
     out = np.empty((a.shape[1] if columns is None else len(columns), n), dtype=a.dtype)
     for i in range(0, n, TRANSPOSE_BLOCK):

@@ -484,6 +484,10 @@ def test_a_file_system_that_refuses_the_lock_still_gets_the_entry(tmp_path, monk
     cache_file = _slow_reader_cache_file(tmp_path, 0.0)
     cache_file.save("sig a", "code of a")
     assert cache_file.load("sig a") == "code of a"
+    ran = []
+    with warm.kernel_lock("refused-flock-test"):              # the warm-up's lock too (it raised)
+        ran.append(True)
+    assert ran
 
 
 @pytest.mark.skipif(NO_JIT, reason="numba's cache")

@@ -95,6 +95,29 @@ COMPILED_SOURCES = ("components/*.py", "strategies/*.py", "optimal/*.py", "simul
                     "simulation/schedule.py", "simulation/plant.py", "interp.py", "units.py", "_jit.py",
                     "_typing_memo.py")
 
+@contextlib.contextmanager
+def locked(path):
+    """An exclusive lock (POSIX ``flock``) on the file ``path`` (created empty if missing), against
+    other processes and other open files of this one; no lock where there is none to take (``path``
+    None, no ``fcntl``, a folder that cannot hold the file, a file system that refuses ``flock``:
+    Lustre without ``-o flock``, some NFS and CIFS mounts), and the block runs as it would alone."""
+    fh = None
+    try:
+        import fcntl
+        if path is not None:
+            fh = open(path, "a")
+            fcntl.flock(fh, fcntl.LOCK_EX)
+    except (ImportError, OSError):
+        if fh is not None:
+            fh.close()
+        fh = None
+    try:
+        yield
+    finally:
+        if fh is not None:
+            fh.close()                               # (which releases the lock)
+
+
 #: The package's folder (resolved), and the digest of its compiled sources once computed.
 PACKAGE_ROOT = Path(__file__).resolve().parent
 _SOURCES = []
@@ -143,29 +166,11 @@ else:
     #: The file, in each numba cache folder, that :func:`_whole_cache_writes` locks while it writes.
     CACHE_LOCK_NAME = ".isasim-cache-write.lock"
 
-    @contextlib.contextmanager
     def _cache_folder_locked(cache_file):
-        """An exclusive lock (POSIX ``flock``) on the cache folder of ``cache_file`` (numba's
-        ``IndexDataCacheFile``) against other processes' and threads' writes; no lock where there is
-        none to take (no ``fcntl``, a folder that cannot hold the lock file, a file system that
-        refuses ``flock``: Lustre without ``-o flock``, some NFS and CIFS mounts; a stand-in without
-        ``_cache_path``), and the write goes on as numba's own."""
+        """:func:`locked` on the cache folder of ``cache_file`` (numba's ``IndexDataCacheFile``): its
+        :data:`CACHE_LOCK_NAME` file; no lock for a stand-in without ``_cache_path``."""
         folder = getattr(cache_file, "_cache_path", None)
-        fh = None
-        try:
-            import fcntl
-            if folder:
-                fh = open(os.path.join(folder, CACHE_LOCK_NAME), "a")
-                fcntl.flock(fh, fcntl.LOCK_EX)
-        except (ImportError, OSError):
-            if fh is not None:
-                fh.close()
-            fh = None
-        try:
-            yield
-        finally:
-            if fh is not None:
-                fh.close()                           # (which releases the lock)
+        return locked(os.path.join(folder, CACHE_LOCK_NAME) if folder else None)
 
     def _names_on_disk(cache_file) -> set:
         """The data-file names the index on disk names, whatever source it was written for (numba's

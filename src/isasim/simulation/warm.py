@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import __version__, interrupts
+from .._jit import locked
 from ..cycles import Cycle
 from ..errors import StepRoundingWarning, silenced
 
@@ -90,21 +91,10 @@ def _sources() -> str:
     return _package_digest()
 
 
-@contextlib.contextmanager
 def kernel_lock(name):
-    """An exclusive lock on ``<tmp>/isasim-<version>-warm-<name>.lock``, an empty file (none where flock
-    is missing)."""
-    try:
-        import fcntl
-        fh = open(os.path.join(tempfile.gettempdir(), f"isasim-{__version__}-warm-{name}.lock"), "a")
-    except (ImportError, OSError):
-        yield
-        return
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        yield
-    finally:
-        fh.close()                         # releases the lock
+    """An exclusive lock on ``<tmp>/isasim-<version>-warm-<name>.lock``, an empty file
+    (:func:`isasim._jit.locked`: none where flock is missing or refused)."""
+    return locked(os.path.join(tempfile.gettempdir(), f"isasim-{__version__}-warm-{name}.lock"))
 
 
 def start_method() -> str:

@@ -189,9 +189,8 @@ def test_an_odd_global_does_not_break_the_digest():
 
 
 USER_STRATEGY = '''
-import numpy as np
 from isasim._jit import jit
-from isasim.strategies.base import NoParams
+from isasim.strategies.base import NoStrategy
 
 LEVEL = -20.0
 
@@ -206,19 +205,9 @@ def decide(sp, comp, x, state):
     return helper(), True, -2
 
 
-class Fixed:
+class Fixed(NoStrategy):
     name = "fixed"
-    decision_period_s = 0.1
     decide = staticmethod(decide)
-
-    def params(self, vehicle):
-        return NoParams(0.0)
-
-    def initial_state(self, vehicle):
-        return np.zeros(1)
-
-    def describe(self):
-        return {"strategy": self.name}
 '''
 
 USER_RUN = '''

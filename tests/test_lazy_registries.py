@@ -68,6 +68,24 @@ def test_a_cached_kernel_is_read_without_the_registries_and_gives_the_same_numbe
     assert sorted_sum == "10.0"                            # compiling afterwards: the registries then
 
 
+QUASI_STATIC = """
+import sys
+import isasim
+r = isasim.simulate('hmmwv-isa', 'udds', model='quasi-static')
+print(r.meta['kernel'], 'numba.np.arraymath' in sys.modules, repr(r.meta['idle_fuel_rate_neutral_g_s']))
+"""
+
+
+def test_a_quasi_static_run_read_from_the_cache_needs_no_registries_either():
+    """The quasi-static run read its kernel the short way, then called a compiled copy of the idle
+    fuel rate from Python, which made numba load its whole start-up (0.1-0.3 s, the review of the
+    ninth part).  That rate is now computed as the forward run's is (as Python)."""
+    _child(QUASI_STATIC)
+    how, registries, idle = _child(QUASI_STATIC)
+    assert how == "cache" and registries == "False"
+    assert idle == _child(QUASI_STATIC, ISASIM_EAGER_REGISTRIES="1")[2]      # bit for bit
+
+
 #: A numba extension (as rocket-fft or numba-scipy are): its ``numba_extensions`` entry point, which
 #: numba runs at its full start-up, registers a symbol its functions call.
 EXTENSION = """

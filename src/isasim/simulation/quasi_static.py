@@ -17,9 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import load as load_kernel
-from ..components.accessories import accessory_torque
-from ..components.engine import fuel_flow, fuel_for_torque
+from .._jit import load as load_kernel, plain
 from ..errors import InputError
 from .plant import plant_of
 from .qs_kernel import EXTRA, QsSettings, qs_kernel
@@ -125,7 +123,7 @@ def run_loop(veh, cyc, dt_s=None, replay=None, isa_torque_Nm=None, initial_soc=N
 
 
 def _result(veh, cyc, out, totals, state, extra, dt_s, n_steps, soc0, timing, replayed, isa_given, plant):
-    from .simulate import interval_lengths, loop_outputs        # (simulate imports this module on demand)
+    from .simulate import interval_lengths, loop_outputs, neutral_idle_fuel_rate   # (simulate imports this module on demand)
     series, totals, fin = loop_outputs(veh, out, totals, state, interval_lengths(n_steps, 1, dt_s))
     w0 = veh.engine.idle_speed_rad_s
     initial = {"kinetic_energy_J": kinetic_energy(veh, 0.0, w0, 1), "heave_energy_J": 0.0,
@@ -133,7 +131,8 @@ def _result(veh, cyc, out, totals, state, extra, dt_s, n_steps, soc0, timing, re
     final = {**fin, "strategy_state": [],
              "kinetic_energy_J": kinetic_energy(veh, fin["speed_m_s"], fin["engine_speed_rad_s"], fin["gear"]),
              "heave_energy_J": 0.0}
-    idle_rate = fuel_flow(veh.engine, w0, fuel_for_torque(veh.engine, w0, float(accessory_torque(plant.accessories, w0))))
+    # as Python (as the forward run's): a compiled copy called from here made numba load its whole compiler
+    idle_rate = plain(neutral_idle_fuel_rate)(veh.engine, plant.accessories)
     control = "ISA torque trajectory (given)" if isa_given else "ISA idle (zero torque)"
     meta = {"model": "quasi-static", "dt_s": dt_s, "sample_dt_s": dt_s, "duration_s": n_steps * dt_s,
             "wall_time_s": timing[0], "load_time_s": timing[1], "kernel": timing[2], "fuel_density_kg_L": veh.fuel_density_kg_L,

@@ -65,19 +65,31 @@ def _user_module(tmp_path, name, source):
 
 
 def test_the_stamp_carries_the_sources_digest_where_the_code_may_hold_isasims(tmp_path):
-    """isasim's own functions, and a user's in a module that holds anything of isasim's, are stamped
-    with the sources digest; a function of a module that has nothing of isasim's keeps numba's own
-    stamp (whatever its numba version makes it)."""
-    from numba.core.caching import _SourceFileBackedLocatorMixin
+    """isasim's own functions, and a user's in a module that holds anything of isasim's (a file, or
+    a zipped module, whose locator numba's file mixin does not serve: notebook cells are served
+    the same way), are stamped with the sources digest; a function of a module that has nothing of
+    isasim's keeps numba's own stamp (whatever its numba version makes it)."""
+    import zipfile
+    from numba.core.caching import FunctionCache
     from isasim.components import battery
     stamp = _stamp(battery.open_circuit_voltage.inner.py_func)
     assert isinstance(stamp, tuple) and stamp[1] == _jit.sources_digest()
     plain = _user_module(tmp_path, "plain_mod", "def f(x):\n    return x + 1.0\n")
-    from numba.core.caching import FunctionCache
     locator = FunctionCache(plain.f)._impl.locator
-    assert locator.get_source_stamp() == _SourceFileBackedLocatorMixin.get_source_stamp.numbas(locator)
+    assert "get_source_stamp" not in vars(locator)                    # numba's own method
     uses = _user_module(tmp_path, "uses_mod", "from isasim.interp import interp1\n\ndef f(x):\n    return x\n")
     assert _stamp(uses.f)[1] == _jit.sources_digest()
+    with zipfile.ZipFile(tmp_path / "zipped.zip", "w") as z:
+        z.writestr("zip_mod.py", "from isasim.interp import interp1\n\ndef f(x):\n    return x\n")
+    sys.path.insert(0, str(tmp_path / "zipped.zip"))
+    try:
+        import zip_mod
+        locator = FunctionCache(zip_mod.f)._impl.locator
+        assert type(locator).__name__.lstrip("_") == "ZipCacheLocator"
+        assert locator.get_source_stamp()[1] == _jit.sources_digest()
+    finally:
+        sys.path.remove(str(tmp_path / "zipped.zip"))
+        sys.modules.pop("zip_mod", None)
 
 
 HELPER = textwrap.dedent("""

@@ -97,7 +97,7 @@ def test_a_users_decide_is_compiled_with_the_kernel_not_read_from_its_own_cache(
     copy.__module__ = "my_strategies"
     user = jit(copy)
     fresh = _compiled_here(user)
-    assert fresh is not user and fresh.py_func is user.py_func
+    assert fresh is not user and fresh.py_func.__code__ is user.py_func.__code__
     assert type(fresh._cache).__name__ == "NullCache" != type(user._cache).__name__   # never from disk
     assert _compiled_here(decide_paper) is decide_paper         # isasim's own: its cache tracks its file
 
@@ -121,8 +121,7 @@ def test_an_edited_helper_or_constant_of_a_users_decide_gets_a_new_kernel():
     exec("@jit(cache=False)\ndef helper():\n    return 3.0 * LEVEL\n", namespace)      # the helper's cell again
     second = isasim.simulate("hmmwv-isa", _cycle(), strategy, initial_soc=0.6)
     assert np.median(second.series["isa_torque_Nm"][late]) == pytest.approx(-60.0, abs=0.5)
-    namespace["LEVEL"] = -10.0                 # a constant the helper reads: the helper's cell run again
-    exec("@jit(cache=False)\ndef helper():\n    return 3.0 * LEVEL\n", namespace)
+    namespace["LEVEL"] = -10.0                 # a constant the helper reads, its cell not run again
     third = isasim.simulate("hmmwv-isa", _cycle(), strategy, initial_soc=0.6)
     assert np.median(third.series["isa_torque_Nm"][late]) == pytest.approx(-30.0, abs=0.5)
 
@@ -152,7 +151,9 @@ def test_the_digest_reads_only_the_names_the_decide_loads_as_globals():
 def test_what_a_decide_reads_through_a_tuple_or_a_module_of_the_users_is_digested(tmp_path):
     """A constant in the user's module of settings (``cfg.LEVEL``), a large array in a tuple (whose
     repr numpy shortens with "..."), and a tuple of compiled functions (whose repr holds addresses,
-    which differ from process to process) are digested by what they are."""
+    which differ from process to process) are digested by what they are: by what this process has
+    loaded, not by the file (a file edited after the import had named a kernel after the new file
+    compiled with the old value, which numba then cached under that name for every later process)."""
     import sys
     (tmp_path / "cfg_mod.py").write_text("LEVEL = -20.0\n")
     sys.path.insert(0, str(tmp_path))
@@ -175,7 +176,9 @@ def test_what_a_decide_reads_through_a_tuple_or_a_module_of_the_users_is_digeste
         namespace["TABLE"] = (table.copy(), 1.0)
         assert kernel._source_digest(decide) == before
         (tmp_path / "cfg_mod.py").write_text("LEVEL = -40.0\n")
-        assert kernel._source_digest(decide) != before           # the next process reads the edit
+        assert kernel._source_digest(decide) == before           # what is loaded, not the file (see below)
+        cfg_mod.LEVEL = -40.0                                    # as the next process, or a reload, has it
+        assert kernel._source_digest(decide) != before
     finally:
         sys.path.remove(str(tmp_path))
         sys.modules.pop("cfg_mod", None)
@@ -239,5 +242,94 @@ def test_an_edited_helper_in_a_users_file_is_not_read_from_the_cache(tmp_path):
 
     assert run()[0] == pytest.approx(-20.0, abs=0.5)
     (tmp_path / "mystrategy.py").write_text(USER_STRATEGY.replace("    return LEVEL", "    return 2.0 * LEVEL"))
-    torque, how = run()
-    assert torque == pytest.approx(-40.0, abs=0.5) and how == "compiled"
+    torque, _how = run()
+    assert torque == pytest.approx(-40.0, abs=0.5)          # (read from the cache on a later run of the suite)
+
+
+def test_closures_defaults_and_enums_the_decide_reads_are_digested():
+    """numba freezes a closure's cells, a function's defaults and an Enum's members into the machine
+    code: a factory make(level) gave one kernel for every level (the second run read the first's)."""
+    import enum
+    namespace = {"jit": jit, "enum": enum}
+    exec("def make(level):\n    @jit(cache=False)\n    def decide_f(sp, comp, x, state):\n"
+         "        return level, True, -2\n    return decide_f\n", namespace)
+    assert kernel._source_digest(namespace["make"](-20.0)) != kernel._source_digest(namespace["make"](-40.0))
+    assert kernel._source_digest(namespace["make"](-20.0)) == kernel._source_digest(namespace["make"](-20.0))
+    exec("@jit(cache=False)\ndef h(k=-20.0):\n    return k\n", namespace)
+    exec("@jit(cache=False)\ndef decide_d(sp, comp, x, state):\n    return h(), True, -2\n", namespace)
+    before = kernel._source_digest(namespace["decide_d"])
+    namespace["h"].py_func.__defaults__ = (-40.0,)
+    assert kernel._source_digest(namespace["decide_d"]) != before
+    exec("class Level(enum.IntEnum):\n    CHARGE = -20\n", namespace)
+    exec("@jit(cache=False)\ndef decide_e(sp, comp, x, state):\n    return float(Level.CHARGE), True, -2\n", namespace)
+    before = kernel._source_digest(namespace["decide_e"])
+    exec("class Level(enum.IntEnum):\n    CHARGE = -40\n", namespace)
+    assert kernel._source_digest(namespace["decide_e"]) != before
+
+
+SETTINGS_STRATEGY = '''
+from isasim._jit import jit
+from isasim.strategies.base import NoStrategy
+import helpers_x
+
+
+@jit
+def decide(sp, comp, x, state):
+    return helpers_x.helper(), True, -2
+
+
+class Fixed(NoStrategy):
+    name = "fixed"
+    decide = staticmethod(decide)
+'''
+
+HELPERS = '''
+from isasim._jit import jit
+import cfg_x
+
+
+@jit
+def helper():
+    return cfg_x.LEVEL
+'''
+
+SETTINGS_RUN = '''
+import sys
+import numpy as np, isasim, strategy_x
+t = np.arange(0.0, 61.0)
+cyc = isasim.Cycle(name="ramp", time_s=t, speed_m_s=np.clip((t - 5.0) / 10.0, 0.0, 1.0) * 8.0, grade_rad=np.zeros_like(t))
+if len(sys.argv) > 1:                  # the settings file edited after the import, before the run
+    open(sys.argv[1], "w").write("LEVEL = -40.0\\n")
+r = isasim.simulate("hmmwv-isa", cyc, strategy_x.Fixed(), initial_soc=0.6)
+print(float(np.median(r.series["isa_torque_Nm"][300:])), r.meta["kernel"])
+'''
+
+
+def test_a_settings_file_read_by_a_cached_helper_is_followed_and_never_poisons_the_cache(tmp_path):
+    """decide -> helpers_x.helper (cached beside its file) -> cfg_x.LEVEL.  (1) A process that edits
+    cfg_x.py after importing it runs what it loaded (-20); the file was digested before, so its
+    kernel was named after the edit and cached with the old value for every later process.  (2) The
+    next process follows the edit (-40): the kernel is compiled anew (or read, on a later run of the
+    suite, as that kernel), and the helper with it (numba's cache of the helper checks only
+    helpers_x.py, and had given -20 in a kernel compiled anew)."""
+    import os
+    import subprocess
+    import sys
+    from isasim._jit import NO_JIT
+    if NO_JIT:
+        pytest.skip("plain Python: nothing is cached")
+    for name, text in (("strategy_x", SETTINGS_STRATEGY), ("helpers_x", HELPERS), ("cfg_x", "LEVEL = -20.0\n")):
+        (tmp_path / f"{name}.py").write_text(text)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+
+    def run(*args):
+        out = subprocess.run([sys.executable, "-c", SETTINGS_RUN, *args], capture_output=True, text=True, check=True,
+                             env=env)
+        torque, how = out.stdout.split()
+        return float(torque), how
+
+    assert run()[0] == pytest.approx(-20.0, abs=0.5)
+    (tmp_path / "cfg_x.py").write_text("LEVEL = -20.0\n")
+    assert run(str(tmp_path / "cfg_x.py"))[0] == pytest.approx(-20.0, abs=0.5)      # what it had loaded
+    torque, _how = run()
+    assert torque == pytest.approx(-40.0, abs=0.5)          # (read from the cache on a later run of the suite)

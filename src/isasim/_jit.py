@@ -105,7 +105,10 @@ def locked(path):
     try:
         import fcntl
         if path is not None:
-            fh = open(path, "a")
+            try:
+                fh = open(path, "a")
+            except PermissionError:                  # another user's lock file (a shared cache folder)
+                fh = open(path, "r")
             fcntl.flock(fh, fcntl.LOCK_EX)
     except (ImportError, OSError):
         if fh is not None:
@@ -226,12 +229,11 @@ else:
 
         _wrap_once(IndexDataCacheFile, "save", wrapper_of)
 
-    #: numba's cache files of a source file -> whether the file is in isasim's folder.
-    _IN_PACKAGE: dict = {}
-
     def _uses_isasim(py_func) -> bool:
-        """Whether a function's module holds anything of isasim's (a module, a function, a class):
-        its compiled code may then hold isasim's."""
+        """Whether a function is isasim's or its module holds anything of isasim's (a module, a
+        function, a class): its compiled code may then hold isasim's."""
+        if (getattr(py_func, "__module__", None) or "").split(".")[0] == "isasim":
+            return True
         for value in list(getattr(py_func, "__globals__", {}).values()):
             try:
                 name = value.__name__ if isinstance(value, types.ModuleType) else getattr(value, "__module__", None)
@@ -243,45 +245,32 @@ else:
 
     def _stamp_with_sources():
         """Let numba's disk cache of a function that may hold isasim's code go stale with any of the
-        package's compiled sources, not only with the function's own file.
+        package's compiled sources, not only with the function's own file (or cell).
 
         numba stamps a cached function with a hash of its own source file, and a compiled
         function holds the code of the functions it calls: ``battery.open_circuit_voltage``,
         read from the cache after an edit of ``interp.interp1``, ran the old interpolation, and
         so did every function (the kernels among them) linking it; an edited engine left the
         strategy's cached BSFC look-ups on the old map; and a user's helper calling ``interp1``
-        kept the old one after isasim was edited or upgraded.  The stamp of a function in isasim's
-        folder, or in a module that holds anything of isasim's (:func:`_uses_isasim`, noted when
-        numba makes the function's cache), is therefore numba's with :func:`sources_digest`: an
+        kept the old one after isasim was edited or upgraded.  The stamp of a function whose module
+        holds anything of isasim's (:func:`_uses_isasim`: isasim's own, and a user's file, notebook
+        cell or zipped module that imports from isasim) is therefore its locator's own with
+        :func:`sources_digest` (set on the locator numba makes for it, whatever its class): an
         edit to a compiled source compiles those functions anew once (numba rewrites each index it
         finds stale).  Other functions keep numba's stamp."""
         from numba.core import caching
         impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
 
-        def in_package(py_file) -> bool:
-            if py_file not in _IN_PACKAGE:
-                _IN_PACKAGE[py_file] = Path(py_file).resolve().is_relative_to(PACKAGE_ROOT)
-            return _IN_PACKAGE[py_file]
-
         def init_wrapper_of(init):
             def noting_isasim(self, py_func):
                 init(self, py_func)
                 locator = getattr(self, "_locator", None)
-                if locator is not None:
-                    locator.isasim_uses = _uses_isasim(py_func)
+                if locator is not None and _uses_isasim(py_func):
+                    own = locator.get_source_stamp
+                    locator.get_source_stamp = lambda: (own(), sources_digest())
             return noting_isasim
 
-        def stamp_wrapper_of(stamp):
-            def with_sources(self):
-                own = stamp(self)
-                if getattr(self, "isasim_uses", False) or in_package(self._py_file):
-                    return own, sources_digest()
-                return own
-            with_sources.numbas = stamp
-            return with_sources
-
         _wrap_once(impl, "__init__", init_wrapper_of)
-        _wrap_once(caching._SourceFileBackedLocatorMixin, "get_source_stamp", stamp_wrapper_of)
 
     from ._typing_memo import install as _install_typing_memo
     _install_typing_memo()       # numba's typing of operators on plain numbers, memoized (its docstring)

@@ -28,14 +28,10 @@ Contract
    loop knows nothing else about either.
 """
 import dis
-import functools
+import enum
 import hashlib
 import importlib.metadata
-import inspect
-import os
-import sysconfig
 import types
-import weakref
 from pathlib import Path
 from typing import NamedTuple
 
@@ -542,7 +538,7 @@ def compiled_for(loop, args) -> bool:
 
 
 _KERNELS = {}     # digest -> compiled loop
-_DIGESTS = {}     # function object -> digest of its source (a redefined function is a new object)
+_DIGESTS = {}     # code object -> digest of it
 _PACKAGE = []     # digest of the package's compiled sources and numba's version, computed once
 
 
@@ -550,102 +546,123 @@ def _code_bytes(code) -> bytes:
     """Everything that makes a code object do what it does: byte code, names, constants, nested code."""
     parts = [code.co_code, repr(code.co_names).encode(), repr(code.co_varnames).encode(),
              repr(code.co_freevars).encode()]
-    parts += [_code_bytes(c) if isinstance(c, types.CodeType) else repr(c).encode() for c in code.co_consts]
+    parts += [_code_bytes(c) if isinstance(c, types.CodeType) else _const_bytes(c) for c in code.co_consts]
     return b"|".join(parts)
 
 
+def _const_bytes(c) -> bytes:
+    """A code object's constant as bytes, the same in every process (a frozenset's order, ``x in
+    {"a", "b"}``, follows the strings' hashes, which differ from process to process)."""
+    if isinstance(c, frozenset):
+        return b"frozenset" + repr(sorted(map(repr, c))).encode()
+    return repr(c).encode()
+
+
 def _source_digest(fn) -> str:
-    """A digest of what ``fn`` compiles to: its source (its code object's, if it has no source file)
-    and, for a function not isasim's own, what it reads from its module (:func:`_globals_read`):
-    the functions it calls, digested so in turn, and the values of the other names it reads, which
-    numba freezes into the machine code.  (isasim's own are in the package digest.)"""
+    """A digest of what ``fn`` compiles to, from what this process has loaded (a file edited since
+    would name a kernel after code it does not hold, and numba would cache that kernel under the
+    name): its code object and, for a function not isasim's own, its defaults, its closure and what
+    it reads as globals (:func:`_globals_read`), which numba freezes into the machine code.
+    isasim's own are in the package digest.  Under ``ISASIM_NO_JIT`` the code alone: plain Python
+    reads its globals as it runs."""
     return _digest_of(fn, set())
 
 
 def _digest_of(fn, seen) -> str:
-    if fn not in _DIGESTS:
-        py = getattr(fn, "py_func", fn)
-        try:
-            source = inspect.getsource(py).encode()
-        except (OSError, TypeError):          # defined with exec or in a plain REPL
-            source = _code_bytes(py.__code__)
-        _DIGESTS[fn] = hashlib.sha1(source).hexdigest()[:10]
-    if own(fn):
-        return _DIGESTS[fn]
+    py = getattr(fn, "py_func", fn)
+    code = py.__code__
+    if code not in _DIGESTS:
+        _DIGESTS[code] = hashlib.sha1(_code_bytes(code)).hexdigest()[:10]
+    if own(fn) or NO_JIT:
+        return _DIGESTS[code]
     seen.add(fn)
-    read = _globals_read(getattr(fn, "py_func", fn), seen)
-    return _DIGESTS[fn] if not read else hashlib.sha1((_DIGESTS[fn] + read).encode()).hexdigest()[:10]
+    cells = tuple(c.cell_contents for c in py.__closure__ or () if _filled(c))
+    kwdefaults = tuple(sorted((py.__kwdefaults__ or {}).items()))
+    read = ";".join([_globals_read(py, seen)] + [_value_digest(v, seen) for v in (py.__defaults__, kwdefaults, cells)])
+    return hashlib.sha1((_DIGESTS[code] + read).encode()).hexdigest()[:10]
 
 
-#: The instructions by which a function reads a module-level name.
+def _filled(cell) -> bool:
+    try:
+        cell.cell_contents
+    except ValueError:                         # a cell not yet filled
+        return False
+    return True
+
+
+#: The instructions by which a function reads a module-level name, and an attribute of what it read.
 _GLOBAL_READS = frozenset({"LOAD_GLOBAL", "LOAD_NAME"})
-_ARRAYS = {}      # id -> (weak reference to the array, digest of its bytes): hashed once a process
-_FILES = {}       # (path, mtime, size) -> digest of a user's module file
+_ATTRIBUTE_READS = frozenset({"LOAD_ATTR", "LOAD_METHOD"})
+_READS = {}       # code object -> the (name, attributes) its code and nested code read
+
+
+def _global_reads(code) -> tuple:
+    """``((name, (attribute, ...)), ...)``: the module-level names ``code`` (and the code nested in it)
+    reads, each with the attributes read from it at once (``cfg.LEVEL`` is ``("cfg", ("LEVEL",))``);
+    not the names of attributes of anything else (``x.soc``)."""
+    if code not in _READS:
+        found = set()
+        instructions = list(dis.get_instructions(code))
+        for k, ins in enumerate(instructions):
+            if ins.opname in _GLOBAL_READS:
+                path = []
+                for nxt in instructions[k + 1:]:
+                    if nxt.opname not in _ATTRIBUTE_READS:
+                        break
+                    path.append(nxt.argval)
+                found.add((ins.argval, tuple(path)))
+        for c in code.co_consts:
+            if isinstance(c, types.CodeType):
+                found.update(_global_reads(c))
+        _READS[code] = tuple(sorted(found))
+    return _READS[code]
+
+
+def _resolved(value, path):
+    """``value`` and the attributes of ``path`` read from it while it is a module (``cfg.LEVEL``:
+    the constant; ``np.exp``: numpy's function), as ``(what, the path it took)``."""
+    taken = []
+    for name in path:
+        if not isinstance(value, types.ModuleType) or not hasattr(value, name):
+            break
+        value = getattr(value, name)
+        taken.append(name)
+    return value, ".".join(taken)
 
 
 def _globals_read(py, seen) -> str:
-    """The module-level names the code of ``py`` reads (``LOAD_GLOBAL``; its nested code's too), each
-    with a digest of what it is now (:func:`_value_digest`); the names attributes are read by
-    (``x.soc``) are not among them."""
-    names, todo = set(), [getattr(py, "__code__", None)]
-    while todo:
-        code = todo.pop()
-        if code is not None:
-            names.update(ins.argval for ins in dis.get_instructions(code) if ins.opname in _GLOBAL_READS)
-            todo += [c for c in code.co_consts if isinstance(c, types.CodeType)]
+    """What the code of ``py`` reads as globals (:func:`_global_reads`), each by a digest of what it
+    is now (:func:`_value_digest`): a module's attributes as read (``cfg.LEVEL``, ``helpers.f``)."""
     env = getattr(py, "__globals__", {})
-    return ";".join(f"{name}={_value_digest(env[name], seen)}" for name in sorted(names) if name in env)
+    parts = []
+    for name, path in _global_reads(py.__code__):
+        if name in env:
+            value, taken = _resolved(env[name], path)
+            parts.append(f"{name}.{taken}={_value_digest(value, seen)}")
+    return ";".join(parts)
 
 
 def _value_digest(value, seen) -> str:
-    """What a global that compiled code reads is, as text that changes when the machine code would
+    """What a value that compiled code reads is, as text that changes when the machine code would
     (numba freezes a global's value in): a function by :func:`_digest_of` (a compiled one by its
-    Python function); a number, string or None by its repr; an array by its bytes; a tuple item by
-    item; a module of the user's (not installed, not the standard library) by its file's bytes,
-    since its attributes are read as ``mod.name``; an installed module by its name; anything else
-    by its type's name (never a repr, which may hold a memory address)."""
+    Python function); a number, string or None by its repr; an array by its bytes (hashed each
+    time: it may have changed in place); a tuple item by item; an Enum class by its members; a
+    module by its name (its attributes are digested as read); anything else by its type's name
+    (never a repr, which may hold a memory address)."""
     py = getattr(value, "py_func", value)
     if isinstance(py, types.FunctionType):
         return "function " + ("(digested above)" if value in seen else _digest_of(value, seen))
-    if isinstance(value, (bool, int, float, complex, str, bytes, type(None), np.generic)):
+    if isinstance(value, (bool, int, float, complex, str, bytes, type(None), np.generic, enum.Enum)):
         return repr(value)
     if isinstance(value, np.ndarray):
-        known = _ARRAYS.get(id(value))
-        if known is None or known[0]() is not value:
-            _ARRAYS[id(value)] = known = (weakref.ref(value), hashlib.sha1(np.ascontiguousarray(value).tobytes()).hexdigest())
-        return f"array {value.dtype}{value.shape} {known[1]}"
+        return f"array {value.dtype}{value.shape} " + hashlib.sha1(np.ascontiguousarray(value).tobytes()).hexdigest()
     if isinstance(value, tuple):
         return "(" + ",".join(_value_digest(v, seen) for v in value) + ")"
+    if isinstance(value, type) and issubclass(value, enum.Enum):
+        return f"enum {value.__qualname__} " + repr([(m.name, m.value) for m in value])
     if isinstance(value, types.ModuleType):
-        return f"module {value.__name__} {_module_file_digest(value)}"
+        return f"module {value.__name__}"
     return "object " + type(value).__module__ + "." + type(value).__qualname__
-
-
-def _module_file_digest(module) -> str:
-    """A digest of a user's module file (one outside the installed packages and the standard
-    library), "" for any other module (an installed package changes with its version)."""
-    path = getattr(module, "__file__", None)
-    if not path or (module.__name__.split(".")[0] == "isasim"):
-        return ""
-    path = os.path.realpath(path)
-    if any(path.startswith(os.path.realpath(root) + os.sep) for root in _installed_roots()):
-        return ""
-    try:
-        st = os.stat(path)
-    except OSError:
-        return ""
-    key = (path, st.st_mtime_ns, st.st_size)
-    if key not in _FILES:
-        with open(path, "rb") as fh:
-            _FILES[key] = hashlib.sha1(fh.read()).hexdigest()[:10]
-    return _FILES[key]
-
-
-@functools.lru_cache(maxsize=1)
-def _installed_roots() -> tuple:
-    """The folders of the standard library and of installed packages (sysconfig's)."""
-    paths = sysconfig.get_paths()
-    return tuple({paths[k] for k in ("stdlib", "platstdlib", "purelib", "platlib") if k in paths})
 
 
 def _package_digest() -> str:
@@ -665,19 +682,60 @@ def _numba_version() -> str:
 
 
 def _compiled_here(fn):
-    """``fn`` itself if it is isasim's own, else a dispatcher of its Python function that is
-    compiled in this process, never read from numba's disk cache.
+    """``fn`` itself if it is isasim's own, else a dispatcher of a copy of its Python function that
+    is compiled in this process, never read from numba's disk cache, and whose compiled functions of
+    the user's are such copies in turn (:func:`_fresh`).
 
     numba's cache of a function checks only that function's file: a user's ``decide``
     compiled with ``cache=True`` that calls isasim's ``decide_paper`` would keep the old
-    ``decide_paper`` after isasim changes, and a new kernel would be built around it.  The
-    kernel itself is cached under the digest (package sources included), so this costs a
-    compilation only when the kernel is new.
+    ``decide_paper`` after isasim changes, and a cached helper of the user's reading ``cfg.LEVEL``
+    kept the old value after cfg.py changed, though the kernel's name followed it.  The kernel
+    itself is cached under the digest (:func:`_source_digest`, package sources included), so this
+    costs a compilation only when the kernel is new.
     """
-    py = getattr(fn, "py_func", None)
-    if NO_JIT or py is None or own(fn):
+    if NO_JIT or getattr(fn, "py_func", None) is None or own(fn):
         return fn
-    return jit(py, cache=False)
+    return _fresh(fn, {}, top=True)
+
+
+def _users_compiled(value) -> bool:
+    """Whether ``value`` is a compiled function (isasim's ``jit`` or numba's) that is not isasim's."""
+    return isinstance(getattr(value, "py_func", None), types.FunctionType) and hasattr(value, "targetoptions") \
+        and not own(value)
+
+
+def _fresh(fn, made, top=False):
+    """A copy of the user's compiled function ``fn``, without numba's disk cache, whose globals name
+    copies so made of the user's compiled functions it reads, directly or as a module's attribute
+    (``helpers.f``, through a copy of the module).  The decide (``top``) is compiled with isasim's
+    options, as the loop's callees are; a helper with its own."""
+    from .._jit import Compiled
+    import numba
+    if fn in made:
+        return made[fn]
+    py = fn.py_func
+    env = dict(py.__globals__)
+    copy = types.FunctionType(py.__code__, env, py.__name__, py.__defaults__, py.__closure__)
+    copy.__qualname__, copy.__module__, copy.__kwdefaults__ = py.__qualname__, py.__module__, py.__kwdefaults__
+    if top:
+        fresh = jit(copy, cache=False)
+    elif isinstance(fn, Compiled):
+        fresh = Compiled(copy, {**fn._opts, "cache": False})
+    else:
+        fresh = numba.njit(copy, cache=False, **{k: v for k, v in fn.targetoptions.items() if k != "nopython"})
+    made[fn] = fresh
+    modules = {}
+    for name, path in _global_reads(py.__code__):
+        value = env.get(name)
+        if _users_compiled(value):
+            env[name] = _fresh(value, made)
+        elif isinstance(value, types.ModuleType) and path and _users_compiled(getattr(value, path[0], None)):
+            if name not in modules:
+                modules[name] = types.ModuleType(value.__name__)
+                modules[name].__dict__.update(value.__dict__)
+                env[name] = modules[name]
+            setattr(modules[name], path[0], _fresh(getattr(value, path[0]), made))
+    return fresh
 
 
 def own(fn) -> bool:

@@ -1,5 +1,7 @@
 """The compiled loop is cached per (strategy decide, pedal source) and by their source: a redefined
 strategy gets a new kernel in the same process (bug: a notebook redefinition reused the old one)."""
+import types
+
 import numpy as np
 import pytest
 
@@ -333,3 +335,73 @@ def test_a_settings_file_read_by_a_cached_helper_is_followed_and_never_poisons_t
     assert run(str(tmp_path / "cfg_x.py"))[0] == pytest.approx(-20.0, abs=0.5)      # what it had loaded
     torque, _how = run()
     assert torque == pytest.approx(-40.0, abs=0.5)          # (read from the cache on a later run of the suite)
+
+
+def test_a_plain_numba_helper_keeps_its_signature_and_types():
+    """A helper compiled with numba's own njit and an explicit signature: a copy made afresh had lost
+    the signature (numba keeps it beside the options), so pick(x.soc * 4.0) was typed with a float
+    index and the decide no longer compiled (it did at cdef751).  Plain numba dispatchers are used
+    as they are."""
+    import numba
+    namespace = {"jit": jit, "np": np, "LEVELS": np.array([-10.0, -20.0, -30.0, -40.0, -50.0])}
+    namespace["pick"] = numba.njit("float64(int64)")(
+        eval(compile("lambda i: LEVELS[i]", "<pick>", "eval"), namespace))
+    exec("@jit(cache=False)\ndef decide_p(sp, comp, x, state):\n    return pick(x.soc * 4.0), True, -2\n", namespace)
+    r = isasim.simulate("hmmwv-isa", _cycle(), Fixed(namespace["decide_p"]), initial_soc=0.6)
+    assert np.median(r.series["isa_torque_Nm"][300:]) == pytest.approx(-30.0, abs=0.5)      # int(0.6 * 4) = 2
+
+
+def test_helpers_reached_through_module_chains_closures_and_defaults_are_compiled_afresh():
+    """pkg.sub.f() and a helper in the decide's closure or defaults were digested but read from
+    numba's cache, so a kernel compiled anew around a stale helper was cached under the new name.
+    Each is now a fresh copy; the copy's globals hold only what it reads (a copy of the whole
+    namespace had kept every object of a notebook alive with the kernel)."""
+    import gc
+    import weakref
+    from isasim._jit import NO_JIT
+    if NO_JIT:
+        pytest.skip("plain Python")
+    pkg, sub = types.ModuleType("pkg_t"), types.ModuleType("pkg_t.sub")
+    pkg.sub = sub
+    helper_ns = {"jit": jit}
+    exec("@jit(cache=False)\ndef f():\n    return -20.0\n", helper_ns)
+    sub.f = helper_ns["f"]
+
+    class Big:
+        pass
+
+    big = Big()
+    namespace = {"jit": jit, "pkg_t": pkg, "big": big}
+    exec("def make(g):\n    @jit(cache=False)\n    def decide_c(sp, comp, x, state, h=g):\n"
+         "        return pkg_t.sub.f() + g() + h(), True, -2\n    return decide_c\n", namespace)
+    decide = namespace["make"](helper_ns["f"])
+    fresh = kernel._compiled_here(decide)
+    py = fresh.py_func
+    assert py.__globals__["pkg_t"] is not pkg and py.__globals__["pkg_t"].sub is not sub
+    assert py.__globals__["pkg_t"].sub.f is not sub.f and pkg.sub.f is sub.f                # the user's untouched
+    assert py.__closure__[0].cell_contents is not helper_ns["f"] and py.__defaults__[0] is not helper_ns["f"]
+    assert py.__closure__[0].cell_contents.py_func is helper_ns["f"].py_func
+    assert "big" not in py.__globals__
+    gone = weakref.ref(big)
+    del namespace["big"], big
+    gc.collect()
+    assert gone() is None
+
+
+def test_ufuncs_and_long_functions_are_digested_by_what_they_read():
+    """OP = np.sin changed to np.cos was digested by its type alone (the old kernel was read); a
+    function reading more than 256 names put EXTENDED_ARG between ``cfg`` and ``.LEVEL``, and
+    cfg.LEVEL was not followed."""
+    namespace = {"jit": jit, "OP": np.sin}
+    exec("@jit(cache=False)\ndef decide_u(sp, comp, x, state):\n    return OP(1.0), True, -2\n", namespace)
+    before = kernel._source_digest(namespace["decide_u"])
+    namespace["OP"] = np.cos
+    assert kernel._source_digest(namespace["decide_u"]) != before
+    cfg = types.ModuleType("cfg_long")
+    cfg.LEVEL = -20.0
+    body = "".join(f"    v{k} = x.a{k}\n" for k in range(300))
+    namespace = {"jit": jit, "cfg_long": cfg}
+    exec(f"def decide_l(sp, comp, x, state):\n{body}    return cfg_long.LEVEL, True, -2\n", namespace)
+    before = kernel._source_digest(namespace["decide_l"])
+    cfg.LEVEL = -40.0
+    assert kernel._source_digest(namespace["decide_l"]) != before

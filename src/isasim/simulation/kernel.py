@@ -607,6 +607,8 @@ def _global_reads(code) -> tuple:
             if ins.opname in _GLOBAL_READS:
                 path = []
                 for nxt in instructions[k + 1:]:
+                    if nxt.opname in ("EXTENDED_ARG", "CACHE"):   # (a name index above 255)
+                        continue
                     if nxt.opname not in _ATTRIBUTE_READS:
                         break
                     path.append(nxt.argval)
@@ -647,8 +649,9 @@ def _value_digest(value, seen) -> str:
     (numba freezes a global's value in): a function by :func:`_digest_of` (a compiled one by its
     Python function); a number, string or None by its repr; an array by its bytes (hashed each
     time: it may have changed in place); a tuple item by item; an Enum class by its members; a
-    module by its name (its attributes are digested as read); anything else by its type's name
-    (never a repr, which may hold a memory address)."""
+    module by its name (its attributes are digested as read); a class, a ufunc or a builtin by its
+    module and name; anything else by its type's name (never a repr, which may hold a memory
+    address)."""
     py = getattr(value, "py_func", value)
     if isinstance(py, types.FunctionType):
         return "function " + ("(digested above)" if value in seen else _digest_of(value, seen))
@@ -662,6 +665,12 @@ def _value_digest(value, seen) -> str:
         return f"enum {value.__qualname__} " + repr([(m.name, m.value) for m in value])
     if isinstance(value, types.ModuleType):
         return f"module {value.__name__}"
+    try:
+        named = getattr(value, "__qualname__", None) or getattr(value, "__name__", None)
+    except Exception:                                  # noqa: BLE001 - an object that refuses: by its type
+        named = None
+    if isinstance(named, str):                         # a class, a ufunc, a builtin: by its name
+        return f"named {getattr(value, '__module__', None) or ''}.{named}"
     return "object " + type(value).__module__ + "." + type(value).__qualname__
 
 
@@ -698,43 +707,62 @@ def _compiled_here(fn):
     return _fresh(fn, {}, top=True)
 
 
-def _users_compiled(value) -> bool:
-    """Whether ``value`` is a compiled function (isasim's ``jit`` or numba's) that is not isasim's."""
-    return isinstance(getattr(value, "py_func", None), types.FunctionType) and hasattr(value, "targetoptions") \
-        and not own(value)
+def _freshened(value) -> bool:
+    """Whether ``value`` is a function of the user's compiled with isasim's ``jit`` (a ``Compiled``,
+    whose options are all in hand): what :func:`_fresh` compiles afresh.  A plain numba dispatcher is
+    used as it is: a copy would lose what numba keeps beside its options (explicit signatures,
+    ``locals``, a pipeline class), and with them the user's types."""
+    from .._jit import Compiled
+    return isinstance(value, Compiled) and not own(value)
 
 
 def _fresh(fn, made, top=False):
-    """A copy of the user's compiled function ``fn``, without numba's disk cache, whose globals name
-    copies so made of the user's compiled functions it reads, directly or as a module's attribute
-    (``helpers.f``, through a copy of the module).  The decide (``top``) is compiled with isasim's
-    options, as the loop's callees are; a helper with its own."""
+    """A dispatcher of ``fn``'s Python function compiled in this process, without numba's disk
+    cache.  Where the function reads functions of the user's compiled with isasim's ``jit``
+    (:func:`_freshened`) as globals, through modules (``helpers.f``, ``pkg.sub.f``: copies of the
+    modules on the way), in its closure or its defaults, it is a copy whose globals (those it reads)
+    name copies so made.  The decide (``top``) is compiled with isasim's options, as before; a
+    helper with its own."""
     from .._jit import Compiled
-    import numba
     if fn in made:
         return made[fn]
     py = fn.py_func
-    env = dict(py.__globals__)
-    copy = types.FunctionType(py.__code__, env, py.__name__, py.__defaults__, py.__closure__)
-    copy.__qualname__, copy.__module__, copy.__kwdefaults__ = py.__qualname__, py.__module__, py.__kwdefaults__
-    if top:
-        fresh = jit(copy, cache=False)
-    elif isinstance(fn, Compiled):
-        fresh = Compiled(copy, {**fn._opts, "cache": False})
-    else:
-        fresh = numba.njit(copy, cache=False, **{k: v for k, v in fn.targetoptions.items() if k != "nopython"})
-    made[fn] = fresh
-    modules = {}
+    made[fn] = fresh = jit(py, cache=False) if top else Compiled(py, {**fn._opts, "cache": False})
+    env, copies, rebound = py.__globals__, {}, {}
+
+    def module_copy(module):
+        if id(module) not in copies:
+            copies[id(module)] = types.ModuleType(module.__name__)
+            copies[id(module)].__dict__.update(module.__dict__)
+        return copies[id(module)]
+
     for name, path in _global_reads(py.__code__):
         value = env.get(name)
-        if _users_compiled(value):
-            env[name] = _fresh(value, made)
-        elif isinstance(value, types.ModuleType) and path and _users_compiled(getattr(value, path[0], None)):
-            if name not in modules:
-                modules[name] = types.ModuleType(value.__name__)
-                modules[name].__dict__.update(value.__dict__)
-                env[name] = modules[name]
-            setattr(modules[name], path[0], _fresh(getattr(value, path[0]), made))
+        if _freshened(value):
+            rebound[name] = _fresh(value, made)
+            continue
+        chain = [value]                                # the modules read through, then what is read
+        for attr in path:
+            if not isinstance(chain[-1], types.ModuleType) or not hasattr(chain[-1], attr):
+                break
+            chain.append(getattr(chain[-1], attr))
+        if len(chain) > 1 and _freshened(chain[-1]):
+            inner = _fresh(chain[-1], made)
+            for k in range(len(chain) - 2, -1, -1):
+                setattr(module_copy(chain[k]), path[k], inner)
+                inner = module_copy(chain[k])
+            rebound[name] = inner
+    cells = tuple(types.CellType(_fresh(c.cell_contents, made)) if _filled(c) and _freshened(c.cell_contents) else c
+                  for c in py.__closure__ or ())
+    defaults = tuple(_fresh(v, made) if _freshened(v) else v for v in py.__defaults__ or ()) or None
+    if not rebound and cells == (py.__closure__ or ()) and defaults == py.__defaults__:
+        return fresh
+    names = {name for name, _ in _global_reads(py.__code__)}
+    copy_env = {k: env[k] for k in ("__builtins__", "__name__", *names) if k in env}
+    copy_env.update(rebound)                           # (only what it reads: not the whole namespace)
+    copy = types.FunctionType(py.__code__, copy_env, py.__name__, defaults, cells or None)
+    copy.__qualname__, copy.__module__, copy.__kwdefaults__ = py.__qualname__, py.__module__, py.__kwdefaults__
+    made[fn] = fresh = jit(copy, cache=False) if top else Compiled(copy, {**fn._opts, "cache": False})
     return fresh
 
 

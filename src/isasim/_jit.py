@@ -95,6 +95,7 @@ COMPILED_SOURCES = ("components/*.py", "strategies/*.py", "optimal/*.py", "simul
                     "simulation/schedule.py", "simulation/plant.py", "interp.py", "units.py", "_jit.py",
                     "_typing_memo.py")
 
+
 @contextlib.contextmanager
 def locked(path):
     """An exclusive lock (POSIX ``flock``) on the file ``path`` (created empty if missing), against
@@ -128,8 +129,9 @@ _SOURCES = []
 
 def sources_digest() -> str:
     """A digest of the names and bytes of the package's :data:`COMPILED_SOURCES`, computed once a
-    process (about 2 ms): the stamp of every isasim function in numba's disk cache carries it
-    (:func:`_stamp_with_sources`), and the kernels' names (:func:`isasim.simulation.kernel.kernel_for`)."""
+    process (about 2 ms): the stamp in numba's disk cache of every function that may hold isasim's
+    code carries it (:func:`_stamp_with_sources`), and so do the kernels' names
+    (:func:`isasim.simulation.kernel.kernel_for`)."""
     if not _SOURCES:
         h = hashlib.sha1()
         for pattern in COMPILED_SOURCES:
@@ -206,7 +208,7 @@ else:
           number, and the one that wrote the index last could name the other's machine code for its
           signature.
 
-        The entry is numba's own (index, contents); a data file's number may be another than numba's."""
+        The entry is numba's own (index, contents); only a data file's number may differ from numba's."""
         from numba.core.caching import IndexDataCacheFile
         from . import interrupts
         if not all(hasattr(IndexDataCacheFile, m) for m in ("_load_index", "_data_name", "_save_index", "_save_data")):

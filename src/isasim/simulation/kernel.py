@@ -775,14 +775,14 @@ def kernel_for(decide_fn, pedal_fn):
     """The loop compiled with a strategy's ``decide`` and a pedal source bound in.
 
     Each pair gets its own copy of :func:`_loop` whose globals ``decide`` and
-    ``pedal_source`` are those functions, named after them and a digest of their source
-    and of the package sources compiled into the loop (:data:`isasim._jit.COMPILED_SOURCES`) and the
+    ``pedal_source`` are those functions, named after them and a digest of their code
+    (:func:`_source_digest`) and of the package sources compiled into the loop (:data:`isasim._jit.COMPILED_SOURCES`) and the
     numba version, so that numba caches one kernel per pair on disk, and a changed
     function (a strategy redefined in a notebook) or an edited component gets a new kernel,
     in this process and on disk; a cache index written by another version (whose types may
-    no longer exist) is never read.  A function of yours is digested with what it reads from its
-    module (:func:`_source_digest`): the functions it calls and the constants numba freezes in, so
-    an edited helper or constant gets a new kernel too.  (Passing the functions as
+    no longer exist) is never read.  A function of yours is digested with what it reads (the
+    functions it calls and the constants numba freezes in), so an edited helper or constant gets a
+    new kernel too.  (Passing the functions as
     arguments instead would make every process compile the loop: numba's type for a
     function argument carries its address.)
     """

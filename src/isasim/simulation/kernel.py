@@ -620,16 +620,16 @@ def _global_reads(code) -> tuple:
     return _READS[code]
 
 
-def _resolved(value, path):
-    """``value`` and the attributes of ``path`` read from it while it is a module (``cfg.LEVEL``:
-    the constant; ``np.exp``: numpy's function), as ``(what, the path it took)``."""
-    taken = []
+def _read_through(value, path) -> list:
+    """``[value, ...]``: ``value`` and what each attribute of ``path`` read from it is, while what
+    is read is a module (``cfg.LEVEL``: the module, then the constant; ``np.exp``: numpy, then its
+    function); the last item is what the code reads."""
+    chain = [value]
     for name in path:
-        if not isinstance(value, types.ModuleType) or not hasattr(value, name):
+        if not isinstance(chain[-1], types.ModuleType) or not hasattr(chain[-1], name):
             break
-        value = getattr(value, name)
-        taken.append(name)
-    return value, ".".join(taken)
+        chain.append(getattr(chain[-1], name))
+    return chain
 
 
 def _globals_read(py, seen) -> str:
@@ -639,8 +639,8 @@ def _globals_read(py, seen) -> str:
     parts = []
     for name, path in _global_reads(py.__code__):
         if name in env:
-            value, taken = _resolved(env[name], path)
-            parts.append(f"{name}.{taken}={_value_digest(value, seen)}")
+            chain = _read_through(env[name], path)
+            parts.append(f"{name}.{'.'.join(path[:len(chain) - 1])}={_value_digest(chain[-1], seen)}")
     return ";".join(parts)
 
 
@@ -736,19 +736,12 @@ def _fresh(fn, made, top=False):
             copies[id(module)].__dict__.update(module.__dict__)
         return copies[id(module)]
 
-    for name, path in _global_reads(py.__code__):
-        value = env.get(name)
-        if _freshened(value):
-            rebound[name] = _fresh(value, made)
-            continue
-        chain = [value]                                # the modules read through, then what is read
-        for attr in path:
-            if not isinstance(chain[-1], types.ModuleType) or not hasattr(chain[-1], attr):
-                break
-            chain.append(getattr(chain[-1], attr))
-        if len(chain) > 1 and _freshened(chain[-1]):
+    reads = _global_reads(py.__code__)
+    for name, path in reads:
+        chain = _read_through(env.get(name), path)     # the modules read through, then what is read
+        if _freshened(chain[-1]):
             inner = _fresh(chain[-1], made)
-            for k in range(len(chain) - 2, -1, -1):
+            for k in range(len(chain) - 2, -1, -1):    # (each module on the way: a copy naming the next)
                 setattr(module_copy(chain[k]), path[k], inner)
                 inner = module_copy(chain[k])
             rebound[name] = inner
@@ -757,8 +750,7 @@ def _fresh(fn, made, top=False):
     defaults = tuple(_fresh(v, made) if _freshened(v) else v for v in py.__defaults__ or ()) or None
     if not rebound and cells == (py.__closure__ or ()) and defaults == py.__defaults__:
         return fresh
-    names = {name for name, _ in _global_reads(py.__code__)}
-    copy_env = {k: env[k] for k in ("__builtins__", "__name__", *names) if k in env}
+    copy_env = {k: env[k] for k in ("__builtins__", "__name__", *(name for name, _ in reads)) if k in env}
     copy_env.update(rebound)                           # (only what it reads: not the whole namespace)
     copy = types.FunctionType(py.__code__, copy_env, py.__name__, defaults, cells or None)
     copy.__qualname__, copy.__module__, copy.__kwdefaults__ = py.__qualname__, py.__module__, py.__kwdefaults__

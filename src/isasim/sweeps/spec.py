@@ -393,15 +393,15 @@ def design_points(spec: SweepSpec) -> list[dict]:
         return grid
     paths = list(spec.sample["ranges"])
     unit = _unit_points(spec.sample["method"], len(paths), spec.sample["n"], spec.sample["seed"])
+    # a whole-number parameter's (offset, step), once: its values are the nearest it takes, in the range
+    steps = {path: _whole_steps(path, spec.strategy) for path in paths if _field_kind(path, spec.strategy) == "int"}
     samples = []
     for row in unit:
         point = {}
         for path, u in zip(paths, row):
             lo, hi = spec.sample["ranges"][path]
             value = lo + float(u) * (hi - lo)
-            if _field_kind(path, spec.strategy) == "int":        # the nearest value it takes, in the range
-                value = _nearest_whole(value, lo, hi, *_whole_steps(path, spec.strategy))
-            point[path] = value
+            point[path] = _nearest_whole(value, lo, hi, *steps[path]) if path in steps else value
         samples.append(point)
     return [{**g, **s} for g in grid for s in samples]
 
